@@ -1,0 +1,1 @@
+"""Sliding mode wheel-slip controller with selectable set-point policies."""

@@ -1,0 +1,76 @@
+"""The paper's optimal-slip MLP (section III-B) with its input normalization."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+
+@dataclass(frozen=True)
+class MlpConfig:
+    """Architecture of the optimal-slip MLP.
+
+    Parameters
+    ----------
+    window : int
+        Number n of (slip, friction) pairs per input window; the network has 2 n inputs.
+    hidden : int
+        Units per hidden layer.
+    layers : int
+        Number of hidden layers, each ReLU then dropout.
+    dropout : float
+        Dropout probability p after each hidden layer, 0 <= p < 1.
+    """
+
+    window: int = 15
+    hidden: int = 30
+    layers: int = 2
+    dropout: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.window < 1:
+            raise ValueError(f"MlpConfig.window must be >= 1, got {self.window}")
+        if self.hidden < 1 or self.layers < 1:
+            raise ValueError(f"MlpConfig.hidden and .layers must be >= 1, got {self.hidden}, {self.layers}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"MlpConfig.dropout must be in [0, 1), got {self.dropout}")
+
+
+class SlipMLP(nn.Module):
+    """Window of n (slip, friction) pairs -> optimal slip lambda*.
+
+    Input layout: a float tensor of shape (batch, 2 n), pairs interleaved as
+    [lambda_1, mu_1, lambda_2, mu_2, ...], raw (unnormalized) values. The
+    normalization (per-input mean and std, fitted on the training set) is a
+    pair of buffers, so it is saved and loaded with the weights.
+
+    ``self.body`` is Linear -> ReLU -> Dropout repeated ``layers`` times, then
+    ``self.head`` is Linear(hidden, 1). Only layers after the first dropout
+    vary between MC-dropout passes.
+    """
+
+    def __init__(self, config: MlpConfig = MlpConfig()) -> None:
+        super().__init__()
+        self.config = config
+        n_in = 2 * config.window
+        self.register_buffer("input_mean", torch.zeros(n_in))
+        self.register_buffer("input_std", torch.ones(n_in))
+        blocks: list[nn.Module] = []
+        width = n_in
+        for _ in range(config.layers):
+            blocks += [nn.Linear(width, config.hidden), nn.ReLU(), nn.Dropout(config.dropout)]
+            width = config.hidden
+        self.body = nn.Sequential(*blocks)
+        self.head = nn.Linear(width, 1)
+
+    def set_normalization(self, mean: torch.Tensor, std: torch.Tensor) -> None:
+        """Store per-input mean and std (std floored so no input divides by ~0)."""
+        self.input_mean.copy_(mean)
+        self.input_std.copy_(torch.clamp(std, min=1e-6))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Optimal slip, shape (batch,), for raw windows ``x`` of shape (batch, 2 n)."""
+        z = (x - self.input_mean) / self.input_std
+        return self.head(self.body(z)).squeeze(-1)

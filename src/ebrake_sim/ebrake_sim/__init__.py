@@ -1,0 +1,1 @@
+"""Aircraft landing-roll plant: dynamics, Burckhardt friction, runway surfaces, actuators, sensors."""
