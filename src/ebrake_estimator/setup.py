@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer="ebrake developers",
     maintainer_email="ebrake@example.org",
-    description="Online optimal-slip estimator: (slip, friction) reconstruction, MC-dropout MLP, least-squares baseline.",
+    description="Online optimal-slip estimator: (slip, friction) reconstruction, MC-dropout MLP, baseline.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
