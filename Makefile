@@ -1,0 +1,27 @@
+# The two commands of the README. Each target first runs scripts/bootstrap.sh, which creates the
+# venv with the pinned packages and builds the workspace only when they are missing or out of date.
+SHELL := /bin/bash
+.SHELLFLAGS := -euo pipefail -c
+BOOT := . scripts/bootstrap.sh &&
+SCENARIO ?= DSW
+POLICY ?= mlp
+OUT ?= out/landing
+
+.PHONY: demo test lint setup clean
+
+## demo: closed-loop Dry-Snow-Wet landing through the ROS graph, with its report in $(OUT)
+demo:
+	$(BOOT) python scripts/run_landing.py --scenario $(SCENARIO) --policy $(POLICY) --out $(OUT)
+
+## test: ruff, then every test (pure core and ROS graph)
+test: lint
+	$(BOOT) python -m pytest
+
+lint:
+	$(BOOT) ruff check . && ruff format --check .
+
+setup:
+	$(BOOT) true
+
+clean:
+	rm -rf build install log .stamps

@@ -1,0 +1,1 @@
+"""Tools around the ebrake graph: domain isolation, node processes, graph waits, orchestration."""
