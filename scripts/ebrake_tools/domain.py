@@ -47,6 +47,9 @@ class DomainLease:
             RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
             FASTRTPS_DEFAULT_PROFILES_FILE=str(FASTDDS_PROFILE),
             PYTHONUNBUFFERED="1",
+            # Each node is one process of a small loop: BLAS thread pools only add wake-up latency.
+            OPENBLAS_NUM_THREADS="1",
+            OMP_NUM_THREADS="1",
         )
         return env
 
@@ -96,4 +99,6 @@ def reserve_domain_id() -> Iterator[DomainLease]:
 
 def apply_to_current_process(lease: DomainLease) -> None:
     """Point this process's own rclpy at the leased domain (call before ``rclpy.init``)."""
-    os.environ.update({k: v for k, v in lease.env().items() if k != "PYTHONUNBUFFERED"})
+    keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "RMW_IMPLEMENTATION", "FASTRTPS_DEFAULT_PROFILES_FILE")
+    env = lease.env()
+    os.environ.update({k: env[k] for k in keys})
