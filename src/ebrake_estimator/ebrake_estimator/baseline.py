@@ -1,0 +1,237 @@
+"""Model-based baseline for lambda*: least squares on the linear-in-parameters friction curve of de Castro et al.
+
+The Burckhardt curve is approximated as mu(lambda) ~ theta . phi(lambda) with
+the fixed regressor phi = [1, lambda, exp(-4.99 lambda), exp(-18.43 lambda),
+exp(-65.62 lambda)] (the authors' benchmark), so the parameters enter
+linearly and the fit is least squares. lambda* is the argmax of the fitted
+curve over the slip range the data covered: outside it the fit is
+extrapolation (fitted on [0, 0.3] the dry curve's fit rises again towards
+lambda = 1), and inside it the fitted curve can only peak where the true
+curve is within twice the fit error of its peak.
+
+Two forms on the same regressor:
+
+- :class:`RlsBaseline`, streaming recursive least squares with forgetting
+  (0.999 per pair, the authors' benchmark), one per wheel;
+- :func:`baseline_estimate_window` / :func:`baseline_estimate_windows`, a
+  batch least-squares fit on each window the MLP sees, for side-by-side
+  figures.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+EXPONENTS = (4.99, 18.43, 65.62)
+"""Decay rates of the exponential regressors, dimensionless (de Castro et al.)."""
+
+N_PARAMS = 2 + len(EXPONENTS)
+
+
+def regressor(slip: ArrayLike) -> np.ndarray:
+    """phi(lambda) = [1, lambda, exp(-4.99 lambda), exp(-18.43 lambda), exp(-65.62 lambda)], shape (..., 5)."""
+    lam = np.asarray(slip, dtype=float)
+    return np.stack([np.ones_like(lam), lam, *(np.exp(-rate * lam) for rate in EXPONENTS)], axis=-1)
+
+
+def argmax_on_range(theta: ArrayLike, low: ArrayLike, high: ArrayLike, grid_points: int = 201) -> np.ndarray:
+    """Slip maximizing theta . phi(lambda) over [low, high], per row.
+
+    A uniform grid of ``grid_points`` over each range, refined by the parabola
+    through the best grid point and its neighbours (an interior maximum is
+    then located to far better than the grid step).
+
+    Parameters
+    ----------
+    theta : array_like, shape (B, 5) or (5,)
+        Curve parameters.
+    low, high : array_like, shape (B,) or scalar
+        Slip range per row, dimensionless, low <= high.
+    grid_points : int
+        Grid size, >= 3.
+
+    Returns
+    -------
+    np.ndarray, shape (B,) or scalar
+        Optimal slip of each fitted curve.
+    """
+    if grid_points < 3:
+        raise ValueError(f"grid_points must be >= 3, got {grid_points}")
+    th = np.atleast_2d(np.asarray(theta, dtype=float))
+    lo = np.broadcast_to(np.asarray(low, dtype=float), th.shape[:1])
+    hi = np.broadcast_to(np.asarray(high, dtype=float), th.shape[:1])
+    step = (hi - lo) / (grid_points - 1)
+    grid = lo[:, None] + step[:, None] * np.arange(grid_points)
+    values = np.einsum("bgk,bk->bg", regressor(grid), th)
+    best = np.argmax(values, axis=1)
+    rows = np.arange(th.shape[0])
+    inner = np.clip(best, 1, grid_points - 2)
+    left, mid, right = (values[rows, inner + d] for d in (-1, 0, 1))
+    curvature = left - 2.0 * mid + right
+    interior = (best == inner) & (curvature < 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        offset = np.where(interior, 0.5 * (left - right) / curvature, 0.0)
+    result = grid[rows, best] + offset * step
+    return result if np.ndim(theta) == 2 else result[0]
+
+
+def baseline_estimate_windows(windows: ArrayLike, grid_points: int = 201) -> np.ndarray:
+    """Least-squares lambda* of many windows, each fitted on its own pairs.
+
+    Parameters
+    ----------
+    windows : array_like, shape (B, 2 n)
+        Interleaved pairs [lambda_1, mu_1, ...] (the MLP's input layout), n >= 1.
+    grid_points : int
+        Grid size of the argmax, >= 3.
+
+    Returns
+    -------
+    np.ndarray, shape (B,)
+        Optimal slip per window, dimensionless; NaN for a window with a
+        non-finite entry. With fewer than 5 distinct slips the fit is the
+        minimum-norm least-squares solution.
+    """
+    w = np.asarray(windows, dtype=float)
+    if w.ndim != 2 or w.shape[1] < 2 or w.shape[1] % 2:
+        raise ValueError(f"windows must have shape (B, 2 n), got {w.shape}")
+    slip, mu = w[:, 0::2], w[:, 1::2]
+    finite = np.all(np.isfinite(w), axis=1)
+    result = np.full(w.shape[0], np.nan)
+    if not np.any(finite):
+        return result
+    slip, mu = slip[finite], mu[finite]
+    # Batched SVD pseudo-inverse: stable for the nearly collinear exponential columns.
+    theta = np.einsum("bkn,bn->bk", np.linalg.pinv(regressor(slip)), mu)
+    result[finite] = argmax_on_range(theta, slip.min(axis=1), slip.max(axis=1), grid_points)
+    return result
+
+
+def baseline_estimate_window(window: ArrayLike, grid_points: int = 201) -> float:
+    """Least-squares lambda* of one window (2 n,) of interleaved pairs; see :func:`baseline_estimate_windows`."""
+    w = np.asarray(window, dtype=float)
+    if w.ndim != 1:
+        raise ValueError(f"window must have shape (2 n,), got {w.shape}")
+    return float(baseline_estimate_windows(w[None, :], grid_points)[0])
+
+
+@dataclass(frozen=True)
+class RlsConfig:
+    """Recursive least squares settings.
+
+    Parameters
+    ----------
+    forgetting : float
+        Forgetting factor per pair, in (0, 1] (0.999: memory of about 1,000
+        pairs, 1 s at 1 kHz).
+    initial_covariance : float
+        Initial parameter covariance P0 = value x I, > 0: large means the first
+        pairs move the parameters freely.
+    max_covariance_trace : float
+        Ceiling on trace(P), > 0: with forgetting and poor excitation (slip held
+        at a set point) P grows as forgetting^-k in the unexcited directions and
+        the next excursion would throw the parameters off; P is scaled back
+        when its trace exceeds this. The default is the initial trace at the
+        default P0.
+    grid_points : int
+        Grid size of the argmax, >= 3.
+    """
+
+    forgetting: float = 0.999
+    initial_covariance: float = 1e4
+    max_covariance_trace: float = 5e4
+    grid_points: int = 201
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.forgetting <= 1.0:
+            raise ValueError(f"RlsConfig.forgetting must be in (0, 1], got {self.forgetting!r}")
+        for name in ("initial_covariance", "max_covariance_trace"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value <= 0.0:
+                raise ValueError(f"RlsConfig.{name} must be a finite number > 0, got {value!r}")
+        if self.grid_points < 3:
+            raise ValueError(f"RlsConfig.grid_points must be >= 3, got {self.grid_points}")
+
+
+class RlsBaseline:
+    """Streaming RLS fit of the regressor curve for one wheel, and its lambda*.
+
+    The argmax runs over the slip range of the recent pairs: an envelope
+    that jumps to a new extreme at once and shrinks towards the current slip
+    by the forgetting factor per pair, the weight RLS gives old pairs.
+
+    Parameters
+    ----------
+    config : RlsConfig
+        Forgetting, initial covariance, covariance ceiling, grid.
+    """
+
+    def __init__(self, config: RlsConfig = RlsConfig()) -> None:
+        self._config = config
+        self.reset()
+
+    @property
+    def config(self) -> RlsConfig:
+        """Settings in use."""
+        return self._config
+
+    @property
+    def theta(self) -> np.ndarray:
+        """Curve parameters (5,), a copy."""
+        return self._theta.copy()
+
+    @property
+    def covariance(self) -> np.ndarray:
+        """Parameter covariance P (5, 5), a copy."""
+        return self._p.copy()
+
+    @property
+    def count(self) -> int:
+        """Pairs taken since the last reset."""
+        return self._count
+
+    def reset(self) -> None:
+        """Forget all pairs: theta = 0, P = P0."""
+        self._theta = np.zeros(N_PARAMS)
+        self._p = self._config.initial_covariance * np.eye(N_PARAMS)
+        self._phi = np.ones(N_PARAMS)
+        self._count = 0
+        self._low = math.inf
+        self._high = -math.inf
+
+    def update(self, slip: float, mu: float) -> bool:
+        """Take one (slip, friction) pair, dimensionless; return False (and ignore it) if it is not finite."""
+        if not (math.isfinite(slip) and math.isfinite(mu)):
+            return False
+        f = self._config.forgetting
+        phi = self._phi
+        phi[1] = slip
+        for i, rate in enumerate(EXPONENTS, start=2):
+            phi[i] = math.exp(-rate * slip)
+        p_phi = self._p @ phi
+        denom = f + float(phi @ p_phi)
+        self._theta += p_phi * ((mu - float(phi @ self._theta)) / denom)
+        # P p_phi p_phi^T / denom is symmetric to the last bit (a_i a_j = a_j a_i), so P stays symmetric.
+        p = self._p
+        p -= np.multiply.outer(p_phi, p_phi) * (1.0 / denom)
+        trace = float(p.trace())
+        # With forgetting and poor excitation P grows as 1/f^k; the ceiling stops that windup.
+        p *= min(1.0 / f, self._config.max_covariance_trace / trace)
+        self._high = slip + f * max(self._high - slip, 0.0)
+        self._low = slip - f * max(slip - self._low, 0.0)
+        self._count += 1
+        return True
+
+    def curve(self, slip: ArrayLike) -> np.ndarray:
+        """Fitted friction theta . phi(slip), dimensionless."""
+        return regressor(slip) @ self._theta
+
+    def optimal_slip(self) -> float:
+        """lambda* of the current fit over the recent slip range; NaN before the first pair."""
+        if self._count == 0:
+            return math.nan
+        return float(argmax_on_range(self._theta, self._low, self._high, self._config.grid_points))
