@@ -1,0 +1,82 @@
+"""Trivial brake torque laws for tests, benchmarks and open-loop studies (not the anti-skid controller)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ebrake_sim.checks import check_number
+from ebrake_sim.sensors import Measurement
+
+
+@dataclass(frozen=True)
+class ConstantTorque:
+    """The same torque on both wheels at every step.
+
+    Parameters
+    ----------
+    torque : float
+        Brake torque per wheel, N m, >= 0.
+    """
+
+    torque: float
+
+    def __post_init__(self) -> None:
+        check_number("ConstantTorque", "torque", self.torque, low=0.0, unit="N m")
+
+    def __call__(self, measurement: Measurement) -> tuple[float, float]:
+        """Command for any step: (torque, torque), N m."""
+        return (self.torque, self.torque)
+
+
+@dataclass
+class SlipPI:
+    """PI regulation of each wheel's measured slip to a fixed set point.
+
+    T = clip(kp e + ki integral(e dt), 0, max_torque), e = target - lambda_measured, with the
+    integral frozen while the output saturates (anti-windup). Slip is measured as
+    1 - r w / v. Keeps state: use a fresh instance per landing.
+
+    Parameters
+    ----------
+    target_slip : float
+        Slip set point, in (0, 1).
+    wheel_radius : float
+        r used to compute the measured slip, m, > 0.
+    kp : float
+        Proportional gain, N m per unit slip, >= 0.
+    ki : float
+        Integral gain, N m per unit slip per s, >= 0.
+    max_torque : float
+        Output limit, N m, > 0.
+    """
+
+    target_slip: float
+    wheel_radius: float
+    kp: float
+    ki: float
+    max_torque: float
+    _integral: list[float] = field(default_factory=lambda: [0.0, 0.0], init=False, repr=False)
+    _last_time: float = field(default=math.nan, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        check_number("SlipPI", "target_slip", self.target_slip, low=0.0, high=1.0, low_open=True, high_open=True)
+        check_number("SlipPI", "wheel_radius", self.wheel_radius, low=0.0, low_open=True, unit="m")
+        check_number("SlipPI", "kp", self.kp, low=0.0, unit="N m")
+        check_number("SlipPI", "ki", self.ki, low=0.0, unit="N m/s")
+        check_number("SlipPI", "max_torque", self.max_torque, low=0.0, low_open=True, unit="N m")
+
+    def __call__(self, measurement: Measurement) -> tuple[float, float]:
+        """Command for this step's measurement, N m (left, right)."""
+        dt = 0.0 if math.isnan(self._last_time) else measurement.time - self._last_time
+        self._last_time = measurement.time
+        v = measurement.speed
+        out = [0.0, 0.0]
+        for i, w in enumerate(measurement.wheel_rates):
+            error = self.target_slip - (1.0 - self.wheel_radius * w / v)
+            integral = self._integral[i] + error * dt * self.ki
+            torque = self.kp * error + integral
+            if 0.0 <= torque <= self.max_torque:
+                self._integral[i] = integral
+            out[i] = min(max(torque, 0.0), self.max_torque)
+        return (out[0], out[1])

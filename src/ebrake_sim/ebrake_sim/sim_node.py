@@ -1,0 +1,408 @@
+"""ROS 2 node around the plant: publishes the sensors, the ground truth and /clock; takes brake commands.
+
+Lockstep mode (deterministic): at step k the node publishes /clock (t_k), /ground_speed,
+/wheel_states, /ground_truth and /sim_status for step k, then waits up to
+``lockstep_timeout`` wall seconds for a /brake_command with ``step == k``, applies it and
+integrates to k + 1. A command that does not come in time is replaced by the last valid
+one (counted in ``SimStatus.missed_steps``); one with NaN, inf or a negative torque is
+rejected, the last valid command answers the step (``rejected_commands``); a command
+for another step is stale and ignored. Before step 0 the node waits up to
+``start_timeout`` for a publisher on /brake_command and ``min_subscribers`` subscribers
+on /wheel_states (one on /ground_speed), so nothing of step 0 is lost to discovery.
+
+Wall-clock mode (real time): step k is published at wall time t0 + k dt, the newest
+command received for a step <= k is applied, and a step whose work ends after its
+period is a deadline miss (``deadline_misses``).
+
+The node stamps every message with plant time t_k = k dt and publishes /clock; it is the
+clock, so its own node clock ignores ``use_sim_time``. At the end of the roll the final
+state and a FINISHED (or ABORTED) SimStatus are published and the process exits with
+status 0; bad parameters, a missing controller in lockstep, or a diverged integration exit
+with status 1.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerGuardCondition
+from rosgraph_msgs.msg import Clock
+
+from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
+from ebrake_sim.actuator import load_actuator
+from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
+from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
+from ebrake_sim.sensors import load_sensors
+
+MODES = ("lockstep", "wall_clock")
+QOS_DEPTH = 100
+"""History of every topic: lockstep needs one message per step in flight, the margin covers bursts."""
+WARN_PERIOD_S = 1.0
+"""Throttle of the per-step warnings (missed, rejected, stale), wall seconds."""
+STATUS_ACK_TIMEOUT_S = 0.5
+"""How long the final status may take to be acknowledged by subscribers before exit, s (a bounded
+linger for retransmissions; Fast DDS acknowledges the last samples only at its next heartbeat)."""
+SERVICE_EVERY = 256
+"""Steps between two turns of the executor (parameter services, graph events) during the roll."""
+
+
+def _float_range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
+    "scenario": ("Dry", ParameterDescriptor(
+        description="runway scenario: a shipped name (Table I: Dry, Wet, Snow, DSW, ...) or a scenario YAML path")),
+    "aircraft_file": ("", ParameterDescriptor(
+        description="aircraft, actuator and sensor parameter YAML; empty: the package's config/p180.yaml")),
+    "seed": (0, ParameterDescriptor(
+        description="seed of the sensor noise, 1",
+        integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)])),
+    "mode": ("lockstep", ParameterDescriptor(
+        description="lockstep (deterministic, waits for each command) or wall_clock (real time)",
+        additional_constraints="one of: lockstep, wall_clock")),
+    "rate_hz": (1000.0, ParameterDescriptor(
+        description="plant step rate (one measurement and one command per step), Hz",
+        floating_point_range=_float_range(MIN_RATE_HZ, MAX_RATE_HZ))),
+    "lockstep_timeout": (0.5, ParameterDescriptor(
+        description="lockstep: wall-time bound of the wait for each step's command, s",
+        floating_point_range=_float_range(0.001, 60.0))),
+    "start_timeout": (30.0, ParameterDescriptor(
+        description="wall-time bound of the wait for the controller and the listeners before step 0, s",
+        floating_point_range=_float_range(0.0, 3600.0))),
+    "min_subscribers": (1, ParameterDescriptor(
+        description="subscribers on /wheel_states to wait for before step 0, 1",
+        integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])),
+    "sensor_noise": (True, ParameterDescriptor(
+        description="sensor noise and encoder quantization on (false: ideal sensors, truth runs)")),
+    "max_time": (120.0, ParameterDescriptor(
+        description="sim time after which a roll that has not stopped is aborted, s",
+        floating_point_range=_float_range(0.001, 3600.0))),
+    "stop_speed": (5.0, ParameterDescriptor(
+        description="ground speed that ends the roll, m/s", floating_point_range=_float_range(MIN_STOP_SPEED, 100.0))),
+    "touchdown_speed": (0.0, ParameterDescriptor(
+        description="initial ground speed, m/s; 0: the aircraft file's",
+        floating_point_range=_float_range(0.0, 150.0))),
+}  # fmt: skip
+
+
+def _stamp(stamp: Time, nanoseconds: int) -> None:
+    stamp.sec, stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
+
+
+class SimNode(Node):
+    """The ``ebrake_sim`` node; :meth:`run` simulates the whole roll and returns the exit status.
+
+    Raises
+    ------
+    ValueError, FileNotFoundError
+        Bad parameter values, scenario or aircraft file (the message names the field).
+    """
+
+    def __init__(self) -> None:
+        # The simulator is the clock: it stamps everything with plant time and publishes /clock.
+        # Its own node clock stays on system time whatever use_sim_time says (the orchestrator
+        # sets it on every node): subscribed to its own /clock, each publish cost about 5x more.
+        super().__init__("ebrake_sim", parameter_overrides=[Parameter("use_sim_time", value=False)])
+        for name, (default, descriptor) in PARAMETERS.items():
+            self.declare_parameter(name, default, descriptor)
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        if p["mode"] not in MODES:
+            raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
+        self._mode = p["mode"]
+        self._lockstep_timeout = p["lockstep_timeout"]
+        self._start_timeout = p["start_timeout"]
+        self._min_subscribers = p["min_subscribers"]
+        aircraft_file = Path(p["aircraft_file"]) if p["aircraft_file"] else None
+        config = LandingConfig(
+            actuator=load_actuator(aircraft_file),
+            sensors=load_sensors(aircraft_file),
+            rate_hz=p["rate_hz"],
+            stop_speed=p["stop_speed"],
+            max_time=p["max_time"],
+            sensor_noise=p["sensor_noise"],
+            touchdown_speed=p["touchdown_speed"] or None,
+        )
+        self.plant = Plant(p["scenario"], load_aircraft(aircraft_file), config)
+        self.plant.reset(p["seed"])
+        self._step_ns = 1e9 / config.rate_hz
+
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=QOS_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.VOLATILE,
+        )
+        self._pub_clock = self.create_publisher(Clock, "/clock", qos)
+        self._pub_speed = self.create_publisher(GroundSpeed, "/ground_speed", qos)
+        self._pub_wheels = self.create_publisher(WheelStates, "/wheel_states", qos)
+        self._pub_truth = self.create_publisher(GroundTruth, "/ground_truth", qos)
+        self._pub_status = self.create_publisher(SimStatus, "/sim_status", qos)
+        self._sub_command = self.create_subscription(BrakeCommand, "/brake_command", self._on_command, qos)
+
+        # Messages are built once and refilled every step: no message is allocated on the hot path.
+        self._msg_clock = Clock()
+        self._msg_speed = GroundSpeed()
+        self._msg_wheels = WheelStates()
+        self._msg_truth = GroundTruth()
+        self._msg_status = SimStatus()
+        self._shown_segment = -1
+
+        self._valid_command = self.plant.command
+        self._answered = False
+        self._newest_step = -1
+        self.missed_steps = 0
+        self.rejected_commands = 0
+        self.stale_commands = 0
+        self.deadline_misses = 0
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self)
+        # The roll waits on the command subscription alone: a full executor turn costs about 0.2 ms
+        # (it rebuilds its wait set over every entity, parameter services included) and would cap
+        # lockstep near 1 kHz by itself; this is the mechanism of rclpy.wait_for_message.
+        self._wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.context.handle)
+        self._sigint = SignalHandlerGuardCondition(self.context)
+        self._waited = 0.0
+        self.get_logger().info(
+            f"scenario {self.plant.scenario.name!r}, aircraft {self.plant.aircraft.name!r}, mode {self._mode},"
+            f" {config.rate_hz:g} Hz, seed {self.plant.seed}, sensor noise {'on' if config.sensor_noise else 'off'}"
+        )
+
+    def _on_command(self, msg: BrakeCommand) -> None:
+        k = self.plant.step_index
+        step = msg.step
+        fresh = step == k if self._mode == "lockstep" else self._newest_step < step <= k
+        if not fresh:
+            self.stale_commands += 1
+            self.get_logger().warning(
+                f"ignoring stale brake command for step {step} at step {k} ({self.stale_commands} so far)",
+                throttle_duration_sec=WARN_PERIOD_S,
+            )
+            return
+        self._newest_step = step
+        self._answered = True
+        try:
+            self._valid_command = self.plant.check_command((msg.torque[0], msg.torque[1]))
+        except ValueError as exc:
+            self.rejected_commands += 1
+            self.get_logger().warning(
+                f"step {step}: rejected brake command, holding the last valid one"
+                f" {self._valid_command} ({self.rejected_commands} rejected so far): {exc}",
+                throttle_duration_sec=WARN_PERIOD_S,
+            )
+
+    def _take_commands(self) -> None:
+        """Handle every /brake_command message already received."""
+        sub = self._sub_command
+        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            self._on_command(taken[0])
+
+    def _wait_commands(self, timeout: float) -> None:
+        """Block up to ``timeout`` wall seconds for /brake_command messages, then handle them.
+
+        Raises
+        ------
+        ExternalShutdownException
+            If the context was shut down (SIGINT) while waiting.
+        """
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        wait_set.add_subscription(self._sub_command.handle)
+        wait_set.add_guard_condition(self._sigint.handle)
+        start = time.monotonic()
+        wait_set.wait(max(int(timeout * 1e9), 0))
+        self._waited += time.monotonic() - start
+        if not self.context.ok():
+            raise ExternalShutdownException()
+        if wait_set.get_ready_entities("subscription"):
+            self._take_commands()
+
+    def _publish_step(self, state: int) -> None:
+        plant = self.plant
+        k = plant.step_index
+        ns = round(k * self._step_ns)
+        m = plant.measure()
+        t = plant.truth()
+
+        clock = self._msg_clock
+        _stamp(clock.clock, ns)
+        self._pub_clock.publish(clock)
+
+        speed = self._msg_speed
+        _stamp(speed.header.stamp, ns)
+        speed.step = k
+        speed.speed = m.speed
+        self._pub_speed.publish(speed)
+
+        wheels = self._msg_wheels
+        _stamp(wheels.header.stamp, ns)
+        wheels.step = k
+        wheels.angular_rate[0], wheels.angular_rate[1] = m.wheel_rates
+        wheels.brake_torque[0], wheels.brake_torque[1] = m.torques
+        self._pub_wheels.publish(wheels)
+
+        truth = self._msg_truth
+        _stamp(truth.header.stamp, ns)
+        truth.step = k
+        truth.position = t.position
+        truth.speed = t.speed
+        truth.angular_rate[0], truth.angular_rate[1] = t.wheel_rates
+        segment = plant.segment
+        if segment != self._shown_segment:
+            self._shown_segment = segment
+            truth.surface = list(t.surfaces)
+            truth.optimal_slip[0], truth.optimal_slip[1] = t.optimal_slip
+            truth.peak_friction[0], truth.peak_friction[1] = t.peak_friction
+        truth.slip[0], truth.slip[1] = t.slip
+        truth.friction[0], truth.friction[1] = t.friction
+        truth.normal_load[0], truth.normal_load[1] = t.normal_load
+        truth.brake_torque[0], truth.brake_torque[1] = t.torques
+        self._pub_truth.publish(truth)
+
+        self._publish_status(state, ns)
+
+    def _publish_status(self, state: int, ns: int) -> None:
+        status = self._msg_status
+        _stamp(status.header.stamp, ns)
+        status.step = self.plant.step_index
+        status.state = state
+        status.position = self.plant.position
+        status.elapsed = self.plant.time
+        status.missed_steps = self.missed_steps
+        status.rejected_commands = self.rejected_commands
+        status.deadline_misses = self.deadline_misses
+        status.reason = self.plant.reason
+        self._pub_status.publish(status)
+
+    def _wait_for_graph(self) -> bool:
+        """Wait (bounded) for the controller and the listeners; True once they are there."""
+        deadline = time.monotonic() + self._start_timeout
+        need = self._min_subscribers
+
+        def ready() -> bool:
+            return (
+                self._pub_wheels.get_subscription_count() >= need
+                and self._pub_speed.get_subscription_count() >= min(need, 1)
+                and (need == 0 or self._sub_command.get_publisher_count() >= 1)
+            )
+
+        while not ready():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return False
+            self._executor.spin_once(timeout_sec=min(remaining, 0.05))
+        return True
+
+    def run(self) -> int:
+        """Simulate the roll to its end; returns the process exit status."""
+        if not self._wait_for_graph():
+            detail = (
+                f"{self._pub_wheels.get_subscription_count()} subscriber(s) on /wheel_states (need"
+                f" {self._min_subscribers}), {self._pub_speed.get_subscription_count()} on /ground_speed (need"
+                f" {min(self._min_subscribers, 1)}), {self._sub_command.get_publisher_count()} publisher(s) on"
+                " /brake_command (need 1)"
+            )
+            if self._mode == "lockstep":
+                self.get_logger().error(f"no controller after start_timeout = {self._start_timeout} s: {detail}")
+                return 1
+            self.get_logger().warning(f"starting without the full graph after {self._start_timeout} s: {detail}")
+        start = time.monotonic()
+        if self._mode == "lockstep":
+            self._run_lockstep()
+        else:
+            self._run_wall_clock(start)
+        wall = time.monotonic() - start
+        busy = wall - self._waited
+        plant = self.plant
+        state = SimStatus.STATE_FINISHED if plant.reason == REASON_STOPPED else SimStatus.STATE_ABORTED
+        self._publish_step(state)
+        self._pub_status.wait_for_all_acked(Duration(seconds=STATUS_ACK_TIMEOUT_S))
+        steps = plant.step_index
+        self.get_logger().info(
+            f"roll ended ({plant.reason}) at step {steps}, t = {plant.time:.3f} s, x = {plant.position:.2f} m;"
+            f" stopping distance {plant.stopping_distance:.2f} m, time {plant.stopping_time:.3f} s;"
+            f" {steps / wall if wall > 0 else math.inf:.0f} steps/s wall,"
+            f" {busy / max(steps, 1) * 1e6:.0f} us/step busy in the sim; missed {self.missed_steps},"
+            f" rejected {self.rejected_commands}, stale {self.stale_commands}, deadline misses {self.deadline_misses}"
+        )
+        return 1 if plant.reason not in (REASON_STOPPED, "max_time") else 0
+
+    def _run_lockstep(self) -> None:
+        plant, timeout = self.plant, self._lockstep_timeout
+        running = SimStatus.STATE_RUNNING
+        while not plant.finished:
+            self._answered = False
+            self._publish_step(running)
+            deadline = time.monotonic() + timeout
+            while not self._answered:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0.0:
+                    self.missed_steps += 1
+                    self.get_logger().warning(
+                        f"step {plant.step_index}: no brake command within {timeout} s, holding"
+                        f" {self._valid_command} ({self.missed_steps} missed so far)",
+                        throttle_duration_sec=WARN_PERIOD_S,
+                    )
+                    break
+                self._wait_commands(remaining)
+            plant.step(self._valid_command)
+            if plant.step_index % SERVICE_EVERY == 0:
+                self._executor.spin_once(timeout_sec=0.0)
+
+    def _run_wall_clock(self, start: float) -> None:
+        plant, dt = self.plant, self.plant.dt
+        running = SimStatus.STATE_RUNNING
+        while not plant.finished:
+            self._publish_step(running)
+            # Commands arriving until the end of this period answer it; the schedule stays anchored at
+            # start, so a late step is followed by shorter waits rather than a drift of sim time.
+            deadline = start + (plant.step_index + 1) * dt
+            if time.monotonic() > deadline:
+                self.deadline_misses += 1
+                self.get_logger().warning(
+                    f"step {plant.step_index} overran its {dt * 1e3:g} ms period"
+                    f" ({self.deadline_misses} misses so far)",
+                    throttle_duration_sec=WARN_PERIOD_S,
+                )
+            while (remaining := deadline - time.monotonic()) > 0.0:
+                self._wait_commands(remaining)
+            plant.step(self._valid_command)
+            if plant.step_index % SERVICE_EVERY == 0:
+                self._executor.spin_once(timeout_sec=0.0)
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of ``ros2 run ebrake_sim sim_node``."""
+    rclpy.init(args=args)
+    code = 1
+    node: SimNode | None = None
+    try:
+        node = SimNode()
+        code = node.run()
+    except (ValueError, FileNotFoundError, ParameterException) as exc:
+        rclpy.logging.get_logger("ebrake_sim").error(f"cannot start: {exc}")
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,163 @@
+"""The ebrake_sim node, as a separate process, against a controller in the test process.
+
+In lockstep the node's trajectory must equal the in-process run bit for bit for the same
+scenario, seed and torque law, including a rejected (NaN) command, a missed step and a
+stale command, which the node answers by holding the last valid command.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.landing import LandingConfig, Measurement, simulate_landing
+from ebrake_sim.laws import SlipPI
+from ebrake_tools.graph import wait_for_publishers
+from ebrake_tools.processes import start_node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
+
+QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+SCENARIO, SEED, RATE_HZ = "DSW", 7, 200.0
+NAN_STEP, SKIPPED_STEP, STALE_STEP = 20, 30, 40
+LOCKSTEP_TIMEOUT = 2.0  # generous: a spurious miss on a loaded machine would break the identity check
+
+
+def _law() -> SlipPI:
+    return SlipPI(target_slip=0.1, wheel_radius=load_aircraft().wheel_radius, kp=2.0e4, ki=2.0e5, max_torque=8000.0)
+
+
+class HeldAt:
+    """The reference law: ``law`` except at the given steps, where the previous command is held."""
+
+    def __init__(self, law: SlipPI, held: set[int]) -> None:
+        self.law, self.held, self.last = law, held, (0.0, 0.0)
+
+    def __call__(self, m: Measurement) -> tuple[float, float]:
+        command = self.law(m)  # called at every step so its state evolves as on the ROS side
+        if m.step not in self.held:
+            self.last = command
+        return self.last
+
+
+def _run_controller(node, sim, timeout: float = 60.0) -> tuple[dict[int, GroundTruth], list[SimStatus]]:
+    """Answer every step like the reference law; returns the ground truth by step and the statuses."""
+    speeds: dict[int, GroundSpeed] = {}
+    wheels: dict[int, WheelStates] = {}
+    truths: dict[int, GroundTruth] = {}
+    statuses: list[SimStatus] = []
+    node.create_subscription(GroundSpeed, "/ground_speed", lambda m: speeds.__setitem__(m.step, m), QOS)
+    node.create_subscription(WheelStates, "/wheel_states", lambda m: wheels.__setitem__(m.step, m), QOS)
+    node.create_subscription(GroundTruth, "/ground_truth", lambda m: truths.__setitem__(m.step, m), QOS)
+    node.create_subscription(SimStatus, "/sim_status", statuses.append, QOS)
+    publisher = node.create_publisher(BrakeCommand, "/brake_command", QOS)
+    law = _law()
+    answered = -1
+    deadline = time.monotonic() + timeout
+    while not (statuses and statuses[-1].state != SimStatus.STATE_RUNNING):
+        assert time.monotonic() < deadline, f"roll not finished in {timeout} s\n{sim.log_tail()}"
+        assert sim.returncode in (None, 0), sim.log_tail()
+        rclpy.spin_once(node, timeout_sec=0.01)
+        k = answered + 1
+        if k in speeds and k in wheels:
+            s, w = speeds.pop(k), wheels.pop(k)
+            # Time as the plant computes it (k dt); k / rate can differ in the last bit and so the law's output.
+            m = Measurement(k, k * (1.0 / RATE_HZ), s.speed, (float(w.angular_rate[0]), float(w.angular_rate[1])),
+                            (float(w.brake_torque[0]), float(w.brake_torque[1])))  # fmt: skip
+            torque = law(m)
+            answered = k
+            if k == SKIPPED_STEP:
+                continue
+            if k == NAN_STEP:
+                torque = (math.nan, torque[1])
+            if k == STALE_STEP:
+                publisher.publish(BrakeCommand(step=k + 5, torque=[1.0e4, 1.0e4]))
+            publisher.publish(BrakeCommand(step=k, torque=list(torque)))
+    # The final state is published just before the status; let the last messages drain.
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end and statuses[-1].step not in truths:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    return truths, statuses
+
+
+def test_lockstep_trajectory_equals_in_process_run(ros_env, test_node, tmp_path):
+    sim = start_node(
+        "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
+        params={"scenario": SCENARIO, "seed": SEED, "rate_hz": RATE_HZ, "sensor_noise": True,
+                "lockstep_timeout": LOCKSTEP_TIMEOUT, "min_subscribers": 1, "start_timeout": 30.0},
+    )  # fmt: skip
+    try:
+        truths, statuses = _run_controller(test_node, sim)
+        assert sim.wait(timeout=10.0) == 0, sim.log_tail()
+    finally:
+        sim.stop()
+
+    reference = simulate_landing(
+        SCENARIO, None, HeldAt(_law(), {NAN_STEP, SKIPPED_STEP}), LandingConfig(rate_hz=RATE_HZ), seed=SEED
+    )
+    final = statuses[-1]
+    assert final.state == SimStatus.STATE_FINISHED and final.reason == reference.reason
+    assert (final.missed_steps, final.rejected_commands) == (1, 1)
+    assert final.step == len(reference) - 1 == max(truths)
+    assert sorted(truths) == list(range(len(reference))), "a ground-truth message was lost"
+    got = {
+        "position": [truths[k].position for k in range(len(reference))],
+        "speed": [truths[k].speed for k in range(len(reference))],
+        "wheel_rate": [list(truths[k].angular_rate) for k in range(len(reference))],
+        "slip": [list(truths[k].slip) for k in range(len(reference))],
+        "friction": [list(truths[k].friction) for k in range(len(reference))],
+        "torque": [list(truths[k].brake_torque) for k in range(len(reference))],
+        "surface": [list(truths[k].surface) for k in range(len(reference))],
+        "optimal_slip": [list(truths[k].optimal_slip) for k in range(len(reference))],
+    }
+    for name, values in got.items():
+        expected = getattr(reference, name)
+        assert np.array_equal(np.array(values), expected), f"{name} differs from the in-process run"
+    assert set(reference.surface[:, 0]) == {"dry", "snow", "wet"}
+
+
+def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, tmp_path):
+    statuses: list[SimStatus] = []
+    test_node.create_subscription(SimStatus, "/sim_status", statuses.append, QOS)
+    sim = start_node(
+        "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
+        params={"mode": "wall_clock", "rate_hz": 100.0, "max_time": 0.5, "min_subscribers": 0},
+    )  # fmt: skip
+    try:
+        wait_for_publishers(test_node, "/sim_status", 1, timeout=30.0)
+        deadline = time.monotonic() + 30.0
+        while not (statuses and statuses[-1].state != SimStatus.STATE_RUNNING):
+            assert time.monotonic() < deadline and sim.returncode in (None, 0), sim.log_tail()
+            rclpy.spin_once(test_node, timeout_sec=0.05)
+        assert sim.wait(timeout=10.0) == 0, sim.log_tail()
+    finally:
+        sim.stop()
+    final = statuses[-1]
+    assert final.state == SimStatus.STATE_ABORTED and final.reason == "max_time"
+    assert final.step == 50 and final.elapsed == pytest.approx(0.5)
+    assert final.deadline_misses <= final.step
+    assert "deadline misses" in sim.log_tail(5)
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"scenario": "Nope"}, "unknown scenario 'Nope'"),
+        ({"rate_hz": 5.0}, "rate_hz"),
+        ({"mode": "fast"}, "mode must be one of"),
+        ({"seed": 1.5}, "seed"),
+    ],
+    ids=["unknown-scenario", "rate-out-of-range", "bad-mode", "seed-not-an-integer"],
+)
+def test_bad_parameters_exit_with_a_clear_error(ros_env, tmp_path, params, message):
+    sim = start_node("ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path, params=params)
+    try:
+        assert sim.wait(timeout=30.0) == 1
+    finally:
+        sim.stop()
+    assert message in sim.log_tail(), sim.log_tail()
