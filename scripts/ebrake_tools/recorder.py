@@ -1,0 +1,524 @@
+"""Record ROS topics into a rosbag2 bag: raw (serialized CDR) subscriptions, written with rosbags.
+
+The ROS side of recording: discovering topics, subscribing with a QoS that matches what the
+publishers offer, and handing the serialized messages to a writer thread that owns the bag
+(:class:`ebrake_tools.bag.CheckpointWriter`). The command line is ``scripts/record.py``.
+
+Acknowledged messages: with the sqlite3 storage the writer thread commits one transaction per
+``commit_period`` and then rewrites ``metadata.yaml``; a message counts as *acknowledged* once a
+``metadata.yaml`` on disk counts it. Such a message survives the recorder being killed at any
+later moment (it is committed, and SQLite's default ``synchronous=FULL`` has fsynced it, so it
+survives a power loss too). The recorder prints ``acknowledged <N> messages`` lines as the count
+grows. With MCAP nothing is acknowledged before the clean stop writes the file's summary; until
+then it prints ``written <N> messages`` (handed to the storage, not durable).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import threading
+import time
+from collections import Counter, deque
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.typesys import TypesysError
+
+from ebrake_tools.bag import STORAGES, CheckpointWriter, make_typestore, types_from_msg_dir
+from ebrake_tools.processes import NodeProcess
+
+RECORD_SCRIPT = Path(__file__).resolve().parent.parent / "record.py"
+
+
+# --------------------------------------------------------------------------------------------
+# Parameters
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """A topic to record, optionally with its type.
+
+    Parameters
+    ----------
+    name : str
+        Absolute topic name.
+    msgtype : str or None
+        ``pkg/msg/Type``. With a type the recorder subscribes at start, before any publisher
+        exists (so nothing published after its subscription is missed); without one it
+        subscribes once the topic shows up on the graph.
+    """
+
+    name: str
+    msgtype: str | None = None
+
+    def __post_init__(self) -> None:
+        if not self.name.startswith("/") or len(self.name) < 2:
+            raise ValueError(f"TopicSpec.name must be an absolute topic name like /speed, got {self.name!r}")
+        if self.msgtype is not None and len(self.msgtype.split("/")) != 3:
+            raise ValueError(f"TopicSpec.msgtype must look like pkg/msg/Type, got {self.msgtype!r}")
+
+    @classmethod
+    def parse(cls, text: str) -> TopicSpec:
+        """``/name`` or ``/name:pkg/msg/Type``."""
+        name, _, msgtype = text.partition(":")
+        return cls(name, msgtype or None)
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """What and how to record.
+
+    Parameters
+    ----------
+    out : Path
+        Bag directory to create; must not exist.
+    topics : tuple of TopicSpec
+        Topics to record; empty records every topic that appears on the graph (hidden
+        topics excepted unless ``include_hidden``).
+    storage : str
+        ``"sqlite3"`` (crash robust, default) or ``"mcap"``.
+    commit_period : float
+        Wall seconds between commits (acknowledgements), s; > 0.
+    scan_period : float
+        Wall seconds between graph scans for topics that appeared, s; > 0.
+    depth : int
+        History depth of each subscription, messages; >= 1. Deep, so that a burst waits in the
+        DDS reader instead of being overwritten while the executor is busy.
+    status_period : float
+        Minimum wall seconds between two ``acknowledged`` lines, s; >= 0.
+    include_hidden : bool
+        Also record hidden topics (a path element starting with ``_``) when recording all.
+    node_name : str
+        Name of the recorder's node.
+    """
+
+    out: Path
+    topics: tuple[TopicSpec, ...] = ()
+    storage: str = "sqlite3"
+    commit_period: float = 0.1
+    scan_period: float = 0.5
+    depth: int = 10000
+    status_period: float = 1.0
+    include_hidden: bool = False
+    node_name: str = "ebrake_recorder"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "out", Path(self.out))
+        object.__setattr__(self, "topics", tuple(self.topics))
+        if self.storage not in STORAGES:
+            raise ValueError(f"RecorderConfig.storage must be one of {STORAGES}, got {self.storage!r}")
+        for name in ("commit_period", "scan_period"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RecorderConfig.{name} must be > 0 s, got {getattr(self, name)!r}")
+        if not self.status_period >= 0:
+            raise ValueError(f"RecorderConfig.status_period must be >= 0 s, got {self.status_period!r}")
+        if not isinstance(self.depth, int) or self.depth < 1:
+            raise ValueError(f"RecorderConfig.depth must be an int >= 1, got {self.depth!r}")
+        names = [t.name for t in self.topics]
+        if len(set(names)) != len(names):
+            raise ValueError(f"RecorderConfig.topics must not repeat a topic, got {names}")
+
+
+# --------------------------------------------------------------------------------------------
+# QoS
+
+
+def subscription_qos(publishers: Sequence[TopicEndpointInfo], depth: int) -> QoSProfile:
+    """QoS that matches every publisher, reliable and durable where all of them are.
+
+    A reliable subscription would not match a best-effort publisher, so reliability (and
+    transient-local durability) is only requested when every publisher offers it, the rule of
+    ``ros2 bag record`` and ``ros2 topic echo``. With no publisher known: reliable, volatile.
+    """
+    reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+    latched = bool(publishers) and all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
+
+
+def _qos_time(duration: Any) -> QosTime:
+    sec, nsec = divmod(duration.nanoseconds, 1_000_000_000)
+    return QosTime(sec, nsec)
+
+
+def offered_qos(publisher: TopicEndpointInfo) -> Qos:
+    """A publisher's QoS as rosbag2 stores it in ``offered_qos_profiles``."""
+    q = publisher.qos_profile
+    return Qos(
+        history=QosHistory[q.history.name],
+        depth=q.depth,
+        reliability=QosReliability[q.reliability.name],
+        durability=QosDurability[q.durability.name],
+        deadline=_qos_time(q.deadline),
+        lifespan=_qos_time(q.lifespan),
+        liveliness=QosLiveliness[q.liveliness.name],
+        liveliness_lease_duration=_qos_time(q.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=q.avoid_ros_namespace_conventions,
+    )
+
+
+def message_class(msgtype: str) -> type:
+    """The Python class of ``pkg/msg/Type``.
+
+    Raises
+    ------
+    ImportError
+        If the package or the type is not installed.
+    """
+    package, _, name = msgtype.split("/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except AttributeError:
+        raise ImportError(f"no message type {msgtype}") from None
+
+
+# --------------------------------------------------------------------------------------------
+# The writer thread
+
+
+@dataclass(frozen=True)
+class _NewTopic:
+    name: str
+    msgtype: str
+    msgdef: str
+    rihs01: str
+    offered: list[Qos]
+
+
+@dataclass
+class BagStatus:
+    """Counters of the writer thread, by topic.
+
+    Parameters
+    ----------
+    written : Counter
+        Messages handed to the storage.
+    acknowledged : dict of str to int
+        Messages counted by the ``metadata.yaml`` on disk (durable).
+    """
+
+    written: Counter[str] = field(default_factory=Counter)
+    acknowledged: dict[str, int] = field(default_factory=dict)
+
+
+class _BagThread(threading.Thread):
+    """Owns the bag: every storage call happens here (sqlite connections are per thread)."""
+
+    def __init__(self, config: RecorderConfig, say: Callable[[str], None]) -> None:
+        super().__init__(name="bag-writer", daemon=True)
+        self.config = config
+        self.say = say
+        self.items: deque[_NewTopic | tuple[str, int, bytes]] = deque()
+        self.status = BagStatus()
+        self.error: BaseException | None = None
+        self._closing = threading.Event()
+        self._last_said, self._last_total = -1.0, 0
+
+    def close(self) -> None:
+        """Write what is queued, close the bag (metadata.yaml) and end the thread."""
+        self._closing.set()
+        self.join()
+
+    def run(self) -> None:
+        try:
+            self._record()
+        except BaseException as exc:  # the main thread re-raises it and stops recording
+            self.error = exc
+
+    def _record(self) -> None:
+        with CheckpointWriter(self.config.out, self.config.storage) as writer:
+            connections: dict[str, Any] = {}
+            if writer.can_checkpoint:
+                # A metadata.yaml from the first moment on: the directory is a bag even if killed now.
+                writer.checkpoint()
+            while not self._closing.wait(self.config.commit_period):
+                if self._drain(writer, connections) and writer.can_checkpoint:
+                    writer.checkpoint()
+                    self.status.acknowledged = writer.message_counts
+                self._report(force=False)
+            self._drain(writer, connections)
+        self.status.acknowledged = writer.message_counts
+        self._report(force=True)
+
+    def _drain(self, writer: CheckpointWriter, connections: dict[str, Any]) -> bool:
+        # What is queued now, not until empty: under a flood the batch must still end and commit.
+        batch = len(self.items)
+        for _ in range(batch):
+            item = self.items.popleft()
+            if isinstance(item, _NewTopic):
+                connections[item.name] = writer.add_connection(
+                    item.name, item.msgtype, msgdef=item.msgdef, rihs01=item.rihs01, offered_qos_profiles=item.offered
+                )
+            else:
+                topic, timestamp, data = item
+                writer.write(connections[topic], timestamp, data)
+                self.status.written[topic] += 1
+        return batch > 0
+
+    def _report(self, force: bool) -> None:
+        # Rate-limited, but a count that stopped growing is still printed once the period is over.
+        # MCAP acknowledges only at the end; until then it tells what it wrote (not yet durable).
+        durable = force or self.config.storage == "sqlite3"
+        total = sum((self.status.acknowledged if durable else self.status.written).values())
+        now = time.monotonic()
+        if force or (total != self._last_total and now - self._last_said >= self.config.status_period):
+            self._last_said, self._last_total = now, total
+            self.say(f"{'acknowledged' if durable else 'written'} {total} messages")
+
+
+# --------------------------------------------------------------------------------------------
+# The recorder
+
+
+def _say(line: str) -> None:
+    print(line, flush=True)
+
+
+class Recorder:
+    """Records topics of the ROS graph into a rosbag2 bag.
+
+    Call ``rclpy.init()`` first. Use as a context manager (or :meth:`start` / :meth:`close`)
+    and drive it with :meth:`run` or :meth:`spin_once`::
+
+        with Recorder(RecorderConfig(out=Path("run1"))) as recorder:
+            recorder.run(stop_event)
+
+    Parameters
+    ----------
+    config : RecorderConfig
+        What and how to record.
+    say : callable, optional
+        Receives the status lines (``recording N topics: ...``, ``acknowledged N messages``,
+        ``stopped: ...``); prints them to stdout by default.
+    """
+
+    def __init__(self, config: RecorderConfig, say: Callable[[str], None] = _say) -> None:
+        self.config = config
+        self.say = say
+        self.received: Counter[str] = Counter()
+        self.lost: Counter[str] = Counter()
+        self._wanted = {t.name for t in config.topics}
+        self._typestore = make_typestore()
+        self._subscriptions: dict[str, Any] = {}
+        self._skipped: set[str] = set()
+        self._bag = _BagThread(config, say)
+        self._node: Node | None = None
+        self._executor: SingleThreadedExecutor | None = None
+        self._next_scan = 0.0
+
+    # -- lifecycle
+
+    def start(self) -> Recorder:
+        """Open the bag, create the node, subscribe to the typed topics and scan the graph.
+
+        Raises
+        ------
+        FileExistsError
+            If the bag directory exists (a recording never overwrites one).
+        """
+        if self.config.out.exists():
+            raise FileExistsError(f"{self.config.out} exists; a recording never overwrites a bag")
+        self._bag.start()
+        self._node = rclpy.create_node(self.config.node_name, start_parameter_services=False)
+        self._executor = SingleThreadedExecutor()
+        self._executor.add_node(self._node)
+        self._add_topics([(t.name, t.msgtype) for t in self.config.topics if t.msgtype])
+        self._scan()
+        if not self._subscriptions:  # the start is announced even before the first topic shows up
+            self.say("recording 0 topics")
+        return self
+
+    def close(self, raise_error: bool = True) -> None:
+        """Stop receiving, write what was received, close the bag and the node.
+
+        Raises
+        ------
+        RuntimeError
+            If the writer thread failed and ``raise_error``.
+        """
+        if self._node is not None:
+            for subscription in self._subscriptions.values():
+                self._node.destroy_subscription(subscription)
+            self._executor.shutdown()
+            self._node.destroy_node()
+            self._node = None
+        if self._bag.is_alive():
+            self._bag.close()
+        if self._bag.error is not None:
+            if raise_error:
+                raise RuntimeError(f"writing {self.config.out} failed") from self._bag.error
+            return
+        total = sum(self._bag.status.acknowledged.values())
+        lost = f", {sum(self.lost.values())} reported lost by DDS" if self.lost else ""
+        self.say(
+            f"stopped: {total} messages on {len(self._bag.status.acknowledged)} topics in {self.config.out}"
+            f" ({sum(self.received.values())} received{lost})"
+        )
+
+    def __enter__(self) -> Recorder:
+        return self.start()
+
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        # An exception already on its way (often the writer's failure itself) is not masked.
+        self.close(raise_error=exc_type is None)
+
+    # -- driving
+
+    def spin_once(self, timeout: float = 0.05) -> None:
+        """Handle at most one ready callback, rescan the graph when due.
+
+        Raises
+        ------
+        RuntimeError
+            If the writer thread failed (disk full, ...).
+        """
+        if self._bag.error is not None or not self._bag.is_alive():
+            raise RuntimeError(f"writing {self.config.out} failed") from self._bag.error
+        if time.monotonic() >= self._next_scan:
+            self._scan()
+        self._executor.spin_once(timeout_sec=timeout)
+
+    def run(self, stop: threading.Event) -> None:
+        """Record until ``stop`` is set (from a signal handler, another thread, ...)."""
+        while not stop.is_set():
+            self.spin_once()
+
+    @property
+    def topics(self) -> list[str]:
+        """Topics subscribed so far."""
+        return sorted(self._subscriptions)
+
+    @property
+    def status(self) -> BagStatus:
+        """Written and acknowledged counters, by topic."""
+        return self._bag.status
+
+    # -- discovery
+
+    def _scan(self) -> None:
+        self._next_scan = time.monotonic() + self.config.scan_period
+        found = []
+        for name, types in self._node.get_topic_names_and_types():
+            if name in self._subscriptions or name in self._skipped:
+                continue
+            if self._wanted and name not in self._wanted:
+                continue
+            if not self._wanted and not self.config.include_hidden and topic_or_service_is_hidden(name):
+                continue
+            if len(types) != 1:
+                self._skip(name, f"it carries {len(types)} types: {', '.join(types)}")
+                continue
+            # Wait for a publisher: its QoS decides the subscription's and goes into the bag.
+            if self._node.count_publishers(name):
+                found.append((name, types[0]))
+        self._add_topics(found)
+
+    def _add_topics(self, topics: Iterable[tuple[str, str]]) -> None:
+        added = [name for name, msgtype in topics if self._subscribe(name, msgtype)]
+        if added:
+            self.say(f"recording {len(self._subscriptions)} topics: {' '.join(self.topics)}")
+
+    def _skip(self, name: str, why: str) -> None:
+        self._skipped.add(name)
+        self._node.get_logger().warning(f"not recording {name}: {why}")
+
+    def _definition(self, msgtype: str) -> tuple[str, str]:
+        """Message definition and RIHS01 hash of ``msgtype`` (raises if it cannot be known)."""
+        if msgtype not in self._typestore.fielddefs:
+            package = msgtype.split("/")[0]
+            share = Path(get_package_share_directory(package))
+            self._typestore.register(types_from_msg_dir(package, share / "msg"))
+        msgdef, _ = self._typestore.generate_msgdef(msgtype, ros_version=2)
+        return msgdef, self._typestore.hash_rihs01(msgtype)
+
+    def _subscribe(self, name: str, msgtype: str) -> bool:
+        try:
+            cls = message_class(msgtype)
+            msgdef, rihs01 = self._definition(msgtype)
+        except (ImportError, PackageNotFoundError, FileNotFoundError, KeyError, TypesysError) as exc:
+            self._skip(name, f"no definition of {msgtype} ({exc})")
+            return False
+        publishers = self._node.get_publishers_info_by_topic(name)
+        offered = [str(p.topic_type_hash) for p in publishers if p.topic_type_hash.version > 0]
+        if any(h != rihs01 for h in offered):
+            self._node.get_logger().warning(
+                f"{name}: the publishers' type hash {offered} differs from the installed definition's {rihs01}"
+            )
+        self._bag.items.append(_NewTopic(name, msgtype, msgdef, rihs01, [offered_qos(p) for p in publishers]))
+        qos = subscription_qos(publishers, self.config.depth)
+        self._subscriptions[name] = self._create_subscription(cls, name, qos)
+        return True
+
+    def _create_subscription(self, cls: type, name: str, qos: QoSProfile) -> Any:
+        events = SubscriptionEventCallbacks(
+            message_lost=lambda status: self._on_lost(name, status.total_count_change),
+            incompatible_qos=lambda _: self._node.get_logger().warning(f"{name}: a publisher's QoS is incompatible"),
+        )
+        callback = self._message_callback(name)
+        try:
+            return self._node.create_subscription(cls, name, callback, qos, raw=True, event_callbacks=events)
+        except UnsupportedEventTypeError:
+            return self._node.create_subscription(cls, name, callback, qos, raw=True)
+
+    def _message_callback(self, topic: str) -> Callable[[bytes, Mapping[str, Any]], None]:
+        append, received = self._bag.items.append, self.received
+
+        def on_message(data: bytes, info: Mapping[str, Any]) -> None:
+            # The DDS reception time (as rosbag2 stores it), not the moment the executor got here.
+            received[topic] += 1
+            append((topic, info.get("received_timestamp") or time.time_ns(), data))
+
+        return on_message
+
+    def _on_lost(self, topic: str, count: int) -> None:
+        self.lost[topic] += count
+        self._node.get_logger().warning(f"{topic}: DDS reports {count} lost messages")
+
+
+def record_command(
+    out: str | Path, topics: Iterable[str] = (), python: str = sys.executable, **options: object
+) -> list[str]:
+    """Command line that runs ``scripts/record.py``.
+
+    Parameters
+    ----------
+    out : str or Path
+        Bag directory to create.
+    topics : iterable of str
+        Topic specs (``/name`` or ``/name:pkg/msg/Type``); empty records all.
+    python : str
+        Interpreter to run it with.
+    **options
+        Further ``RecorderConfig`` fields as ``--option value`` (``commit_period=0.05`` gives
+        ``--commit-period 0.05``; True gives a bare flag).
+    """
+    argv = [python, str(RECORD_SCRIPT), "--out", str(out)]
+    if topics:
+        argv += ["--topics", *topics]
+    for key, value in options.items():
+        flag = "--" + key.replace("_", "-")
+        argv += [flag] if value is True else [flag, str(value)]
+    return argv
+
+
+def recorder_process(
+    out: str | Path, env: Mapping[str, str], topics: Iterable[str] = (), log_path: Path | None = None, **options: object
+) -> NodeProcess:
+    """A (not yet started) :class:`NodeProcess` running the recorder; see :func:`record_command`."""
+    return NodeProcess("recorder", record_command(out, topics, **options), dict(env), log_path)
