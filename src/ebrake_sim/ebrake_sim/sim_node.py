@@ -34,11 +34,9 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerGuardCondition
 from rosgraph_msgs.msg import Clock
 
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
@@ -47,6 +45,7 @@ from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
 from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.sensors import load_sensors
+from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
 QOS_DEPTH = 100
@@ -171,11 +170,8 @@ class SimNode(Node):
         self.deadline_misses = 0
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
-        # The roll waits on the command subscription alone: a full executor turn costs about 0.2 ms
-        # (it rebuilds its wait set over every entity, parameter services included) and would cap
-        # lockstep near 1 kHz by itself; this is the mechanism of rclpy.wait_for_message.
-        self._wait_set = _rclpy.WaitSet(1, 1, 0, 0, 0, 0, self.context.handle)
-        self._sigint = SignalHandlerGuardCondition(self.context)
+        # The roll waits on the command subscription alone (see ebrake_sim.wait_set for why).
+        self._waiter = SubscriptionWaiter(self, [self._sub_command])
         self._waited = 0.0
         self.get_logger().info(
             f"scenario {self.plant.scenario.name!r}, aircraft {self.plant.aircraft.name!r}, mode {self._mode},"
@@ -205,12 +201,6 @@ class SimNode(Node):
                 throttle_duration_sec=WARN_PERIOD_S,
             )
 
-    def _take_commands(self) -> None:
-        """Handle every /brake_command message already received."""
-        sub = self._sub_command
-        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
-            self._on_command(taken[0])
-
     def _wait_commands(self, timeout: float) -> None:
         """Block up to ``timeout`` wall seconds for /brake_command messages, then handle them.
 
@@ -219,17 +209,9 @@ class SimNode(Node):
         ExternalShutdownException
             If the context was shut down (SIGINT) while waiting.
         """
-        wait_set = self._wait_set
-        wait_set.clear_entities()
-        wait_set.add_subscription(self._sub_command.handle)
-        wait_set.add_guard_condition(self._sigint.handle)
         start = time.monotonic()
-        wait_set.wait(max(int(timeout * 1e9), 0))
+        self._waiter.spin_once(timeout)
         self._waited += time.monotonic() - start
-        if not self.context.ok():
-            raise ExternalShutdownException()
-        if wait_set.get_ready_entities("subscription"):
-            self._take_commands()
 
     def _publish_step(self, state: int) -> None:
         plant = self.plant

@@ -1,0 +1,257 @@
+"""Run one landing through the real ROS graph: every node a separate process over DDS.
+
+The orchestrator reserves a ROS_DOMAIN_ID, starts the recorder, the estimator, the
+controller and the simulator, waits on the graph until each one's topics are connected,
+lets the simulator run the roll in lockstep (or wall-clock) mode to its end, and stops
+everything. A child that exits with an error, or Ctrl-C, stops all the others; the
+failure names the node. Nothing is left running in any case.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ebrake_msgs.msg import SimStatus
+from ebrake_tools.bag import acknowledged_counts
+from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
+from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
+from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until
+
+SCRIPTS = Path(__file__).resolve().parents[1]
+POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware")
+MODES = ("lockstep", "wall_clock")
+
+
+class NodeFailedError(RuntimeError):
+    """A node of the graph exited with an error (or did not come up)."""
+
+    def __init__(self, node: str, detail: str, log_tail: str = "") -> None:
+        super().__init__(f"node {node!r} failed: {detail}" + (f"\n--- {node} log ---\n{log_tail}" if log_tail else ""))
+        self.node = node
+
+
+@dataclass(frozen=True)
+class GraphRunConfig:
+    """One landing through the graph.
+
+    Parameters
+    ----------
+    scenario : str
+        Scenario name (e.g. ``DSW``) or path of a scenario YAML.
+    out_dir : Path
+        Folder for the bag, the node logs and the report.
+    policy : str
+        Set-point policy of the controller, one of ``POLICIES``.
+    seed : int
+        Seed of the sensor noise and the MC-dropout sampling, >= 0.
+    mode : str
+        ``lockstep`` (deterministic) or ``wall_clock`` (real time).
+    record : bool
+        Record every topic into a rosbag2 under ``out_dir/bag``.
+    sim_params, estimator_params, controller_params : dict
+        Extra ROS parameters per node (override the YAML defaults).
+    timeout : float
+        Wall-clock bound on the whole run, s, > 0.
+    startup_timeout : float
+        Wall-clock bound on discovery of each connection, s, > 0.
+    """
+
+    scenario: str
+    out_dir: Path
+    policy: str = "mlp"
+    seed: int = 0
+    mode: str = "lockstep"
+    record: bool = True
+    sim_params: dict[str, object] = field(default_factory=dict)
+    estimator_params: dict[str, object] = field(default_factory=dict)
+    controller_params: dict[str, object] = field(default_factory=dict)
+    timeout: float = 600.0
+    startup_timeout: float = 30.0
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"GraphRunConfig.policy must be one of {POLICIES}, got {self.policy!r}")
+        if self.mode not in MODES:
+            raise ValueError(f"GraphRunConfig.mode must be one of {MODES}, got {self.mode!r}")
+        if self.seed < 0:
+            raise ValueError(f"GraphRunConfig.seed must be >= 0, got {self.seed}")
+        if not self.timeout > 0 or not self.startup_timeout > 0:
+            raise ValueError("GraphRunConfig.timeout and .startup_timeout must be > 0 s")
+
+
+@dataclass
+class GraphRunResult:
+    """What a graph run produced.
+
+    Parameters
+    ----------
+    bag : Path or None
+        The rosbag2 folder, if recorded.
+    final_status : SimStatus or None
+        The simulator's last status message (FINISHED at a normal end).
+    wall_time : float
+        Wall seconds from the first simulated step to the end of the roll, s.
+    sim_time : float
+        Simulated seconds of the roll, s.
+    exit_codes : dict
+        Exit status of every node process.
+    """
+
+    bag: Path | None
+    final_status: SimStatus | None
+    wall_time: float
+    sim_time: float
+    exit_codes: dict[str, int | None]
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall second of the roll."""
+        return self.sim_time / self.wall_time if self.wall_time > 0 else float("nan")
+
+
+def _check_alive(group: NodeGroup, allow_done: tuple[str, ...] = ()) -> None:
+    for node in group.nodes:
+        code = node.returncode
+        if code is not None and not (code == 0 and node.name in allow_done):
+            raise NodeFailedError(node.name, f"exited with status {code}", node.log_tail())
+
+
+def _await_recorded(bag: Path, last_step: int, timeout: float) -> None:
+    """Wait until the recorder has acknowledged every step's ground truth and command.
+
+    Stopping the recorder earlier would drop what DDS has not delivered yet. The plant
+    publishes the ground truth of steps 0..K and the controller answers steps 0..K-1.
+    """
+    expected = {"/ground_truth": last_step + 1, "/brake_command": last_step}
+    done = wait_until(
+        lambda: all(acknowledged_counts(bag).get(t, 0) >= n for t, n in expected.items()), timeout, period=0.1
+    )
+    if not done:
+        raise NodeFailedError(
+            "recorder", f"acknowledged {acknowledged_counts(bag)} of at least {expected} within {timeout:.0f} s"
+        )
+
+
+def run_graph(config: GraphRunConfig) -> GraphRunResult:
+    """Run one landing through the graph; see the module docstring.
+
+    Raises
+    ------
+    NodeFailedError
+        A node exited with an error or did not connect in time; all nodes are stopped.
+    TimeoutError
+        The roll did not end within ``config.timeout``.
+    """
+    out = Path(config.out_dir)
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    bag = out / "bag" if config.record else None
+    with reserve_domain_id() as lease, NodeGroup(log_dir=logs) as group:
+        env = lease.env()
+        apply_to_current_process(lease)
+        rclpy.init()
+        node = rclpy.create_node("ebrake_orchestrator")
+        try:
+            return _run(config, group, env, node, bag)
+        finally:
+            node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def _run(config: GraphRunConfig, group: NodeGroup, env: dict[str, str], node, bag: Path | None) -> GraphRunResult:
+    statuses: list[SimStatus] = []
+    node.create_subscription(
+        SimStatus, "/sim_status", statuses.append, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    )
+    listeners = 2  # estimator and controller read the wheel states
+    if bag is not None:
+        if bag.exists():
+            raise FileExistsError(f"bag folder {bag} exists; choose another out_dir or remove it")
+        group.add(
+            NodeProcess(
+                "recorder",
+                [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag)],
+                env,
+                group.log_dir / "recorder.log",
+            ).start()
+        )
+        listeners += 1
+    seed = {"seed": config.seed}
+    group.start(
+        "ebrake_estimator", "estimator_node", env, node_name="estimator", params={**seed, **config.estimator_params}
+    )
+    group.start(
+        "ebrake_controller",
+        "controller_node",
+        env,
+        node_name="controller",
+        params={"policy": config.policy, **config.controller_params},
+    )
+    group.start(
+        "ebrake_sim",
+        "sim_node",
+        env,
+        node_name="sim",
+        params={
+            "scenario": config.scenario,
+            "mode": config.mode,
+            "min_subscribers": listeners,
+            **seed,
+            **config.sim_params,
+        },
+    )
+
+    def connected(topic: str, pubs: int, subs: int) -> None:
+        try:
+            if pubs:
+                wait_for_publishers(node, topic, pubs, config.startup_timeout)
+            if subs:
+                wait_for_subscribers(node, topic, subs, config.startup_timeout)
+        except TimeoutError as exc:
+            _check_alive(group)
+            raise NodeFailedError("graph", str(exc)) from None
+
+    connected("/wheel_states", 1, listeners)
+    connected("/friction_estimate", 1, 1 + (bag is not None))
+    connected("/brake_command", 1, 1 + (bag is not None))
+
+    start = time.monotonic()
+    first_step_wall: float | None = None
+    sim = next(n for n in group.nodes if n.name == "sim")
+    while sim.returncode is None:
+        if time.monotonic() - start > config.timeout:
+            raise TimeoutError(f"roll did not end within {config.timeout:.0f} s wall time")
+        _check_alive(group)
+        rclpy.spin_once(node, timeout_sec=0.05)
+        if first_step_wall is None and statuses:
+            first_step_wall = time.monotonic()
+    end_wall = time.monotonic()
+    if sim.returncode != 0:
+        raise NodeFailedError("sim", f"exited with status {sim.returncode}", sim.log_tail())
+    # The FINISHED status may still be in flight when the process exits.
+    deadline = time.monotonic() + 2.0
+    while not (statuses and statuses[-1].state != SimStatus.STATE_RUNNING) and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    _check_alive(group, allow_done=("sim",))
+    final = statuses[-1] if statuses else None
+    if bag is not None and final is not None:
+        _await_recorded(bag, final.step, config.startup_timeout)
+    codes = group.stop_all()
+    failed = {name: code for name, code in codes.items() if code not in (0, None)}
+    if failed:
+        name, code = next(iter(failed.items()))
+        culprit = next(n for n in group.nodes if n.name == name)
+        raise NodeFailedError(name, f"exited with status {code} at shutdown", culprit.log_tail())
+    return GraphRunResult(
+        bag=bag,
+        final_status=final,
+        wall_time=end_wall - (first_step_wall or start),
+        sim_time=final.elapsed if final else 0.0,
+        exit_codes=codes,
+    )
