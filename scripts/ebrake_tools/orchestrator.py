@@ -26,6 +26,16 @@ from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until
 SCRIPTS = Path(__file__).resolve().parents[1]
 POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware")
 MODES = ("lockstep", "wall_clock")
+GRAPH_TOPICS = (
+    "/clock:rosgraph_msgs/msg/Clock",
+    "/ground_speed:ebrake_msgs/msg/GroundSpeed",
+    "/wheel_states:ebrake_msgs/msg/WheelStates",
+    "/ground_truth:ebrake_msgs/msg/GroundTruth",
+    "/sim_status:ebrake_msgs/msg/SimStatus",
+    "/friction_estimate:ebrake_msgs/msg/FrictionEstimate",
+    "/brake_command:ebrake_msgs/msg/BrakeCommand",
+)
+"""What a graph run records, typed so the recorder subscribes before any publisher exists."""
 
 
 class NodeFailedError(RuntimeError):
@@ -176,7 +186,7 @@ def _run(config: GraphRunConfig, group: NodeGroup, env: dict[str, str], node, ba
         group.add(
             NodeProcess(
                 "recorder",
-                [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag)],
+                [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag), "--topics", *GRAPH_TOPICS],
                 env,
                 group.log_dir / "recorder.log",
             ).start()

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ebrake_estimator.mc_dropout import McEstimate
+
 EXPONENTS = (4.99, 18.43, 65.62)
 """Decay rates of the exponential regressors, dimensionless (de Castro et al.)."""
 
@@ -235,3 +237,44 @@ class RlsBaseline:
         if self._count == 0:
             return math.nan
         return float(argmax_on_range(self._theta, self._low, self._high, self._config.grid_points))
+
+
+@dataclass(frozen=True)
+class BaselinePredictorConfig:
+    """What the estimator pipeline reads of a predictor's configuration.
+
+    Parameters
+    ----------
+    samples : int
+        Reported sample count (the baseline draws none; kept so S is the same field for both kinds).
+    """
+
+    samples: int
+
+
+class BaselinePredictor:
+    """The window least-squares baseline behind the MC-dropout predictor's interface.
+
+    The baseline has no uncertainty model: its sigma is reported as 0, so consumers must not
+    read confidence into it (the estimator node says so at startup).
+
+    Parameters
+    ----------
+    window : int
+        Pairs n per window, >= 1.
+    samples : int
+        Value reported as the sample count, >= 1.
+    """
+
+    def __init__(self, window: int = 15, samples: int = 500) -> None:
+        if window < 1 or samples < 1:
+            raise ValueError(f"BaselinePredictor.window and .samples must be >= 1, got {window}, {samples}")
+        self.inputs = 2 * window
+        self.config = BaselinePredictorConfig(samples)
+
+    def reseed(self, seed: int) -> None:
+        """No randomness: nothing to reseed (the pipeline calls it for every predictor)."""
+
+    def predict(self, window: ArrayLike) -> McEstimate:
+        """Least-squares lambda* of ``window``, with sigma = 0."""
+        return McEstimate(mean=baseline_estimate_window(window), sigma=0.0, mc_variance=0.0)

@@ -88,6 +88,13 @@ class SlipWindow:
         out[tail:] = self._buffer[:start]
         return out
 
+    def newest(self) -> tuple[float, float]:
+        """The latest pair (slip, friction), dimensionless; (NaN, NaN) while empty."""
+        if self._fill == 0:
+            return (math.nan, math.nan)
+        i = 2 * ((self._next - 1) % self._size)
+        return (float(self._buffer[i]), float(self._buffer[i + 1]))
+
     def clear(self) -> None:
         """Drop all pairs (the rejected count is kept)."""
         self._next = 0

@@ -1,4 +1,4 @@
-# Progress and health of the simulator; published each step in lockstep, and once with FINISHED at the end of the roll.
+# Progress and health of the simulator: published every step, and once more with FINISHED/ABORTED at the end.
 uint8 STATE_RUNNING=0
 uint8 STATE_FINISHED=1        # roll ended at the stop-speed threshold
 uint8 STATE_ABORTED=2         # roll ended for another reason (time limit, error)
@@ -8,6 +8,8 @@ uint64 step                   # plant step index, 1
 uint8 state                   # STATE_*
 float64 position              # distance rolled, m
 float64 elapsed               # sim time since the start of braking, s
+float64 stopping_distance     # distance at which the speed crossed the stop speed (interpolated), m; NaN while running
+float64 stopping_time         # time at which the speed crossed the stop speed (interpolated), s; NaN while running
 uint64 missed_steps           # lockstep steps held at the last command (command not in time), 1
 uint64 rejected_commands      # commands rejected as invalid (NaN, inf, negative), 1
 uint64 deadline_misses        # wall-clock mode: steps that overran their period, 1

@@ -48,7 +48,7 @@ from ebrake_sim.sensors import load_sensors
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
-QOS_DEPTH = 100
+QOS_DEPTH = 1000
 """History of every topic: lockstep needs one message per step in flight, the margin covers bursts."""
 WARN_PERIOD_S = 1.0
 """Throttle of the per-step warnings (missed, rejected, stale), wall seconds."""
@@ -264,6 +264,8 @@ class SimNode(Node):
         status.state = state
         status.position = self.plant.position
         status.elapsed = self.plant.time
+        status.stopping_distance = float(self.plant.stopping_distance)
+        status.stopping_time = float(self.plant.stopping_time)
         status.missed_steps = self.missed_steps
         status.rejected_commands = self.rejected_commands
         status.deadline_misses = self.deadline_misses

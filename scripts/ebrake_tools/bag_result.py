@@ -1,0 +1,122 @@
+"""Rebuild a closed-loop run from its rosbag2 recording, so the graph and the in-process
+loop are reported and compared by the same code (``ebrake_controller.metrics``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from ebrake_controller.closed_loop import NO_MODE, ClosedLoopResult, EstimateHistory
+from ebrake_sim.landing import LandingResult
+
+from ebrake_tools.bag import BagData, read_bag
+
+TOPICS = ("/ground_truth", "/ground_speed", "/wheel_states", "/brake_command", "/friction_estimate", "/sim_status")
+
+
+def _by_step(fields: dict[str, np.ndarray], steps: np.ndarray) -> dict[str, np.ndarray]:
+    """Rows of a per-step topic aligned to ``steps`` (the last message of a step wins, as in the plant)."""
+    index = {int(k): i for i, k in enumerate(fields["step"])}
+    missing = [int(k) for k in steps if int(k) not in index]
+    if missing:
+        raise ValueError(f"bag lacks steps {missing[:5]}{'...' if len(missing) > 5 else ''} on a per-step topic")
+    rows = np.array([index[int(k)] for k in steps])
+    return {name: values[rows] for name, values in fields.items()}
+
+
+def _estimates(fields: dict[str, np.ndarray]) -> EstimateHistory:
+    ticks = np.unique(fields["step"])
+    shape = (len(ticks), 2)
+    history = {name: np.full(shape, np.nan) for name in ("stamp", "optimal_slip", "sigma", "normalized_sigma")}
+    status = np.full(shape, -1, dtype=int)
+    row_of = {int(k): i for i, k in enumerate(ticks)}
+    for j in range(len(fields["step"])):
+        row, wheel = row_of[int(fields["step"][j])], int(fields["wheel"][j])
+        history["stamp"][row, wheel] = fields["header.stamp"][j]
+        history["optimal_slip"][row, wheel] = fields["optimal_slip"][j]
+        history["sigma"][row, wheel] = fields["sigma"][j]
+        history["normalized_sigma"][row, wheel] = fields["normalized_sigma"][j]
+        status[row, wheel] = fields["status"][j]
+    return EstimateHistory(
+        step=ticks.astype(int),
+        time=np.nanmax(history["stamp"], axis=1),
+        stamp=history["stamp"],
+        optimal_slip=history["optimal_slip"],
+        sigma=history["sigma"],
+        normalized_sigma=history["normalized_sigma"],
+        status=status,
+    )
+
+
+def result_from_bag(bag: str | Path | BagData, policy: str, scenario: str, seed: int) -> ClosedLoopResult:
+    """The :class:`ClosedLoopResult` of a recorded graph run.
+
+    Parameters
+    ----------
+    bag : str, Path or BagData
+        The run's bag (or one already read).
+    policy, scenario : str
+        Set-point policy and scenario of the run (for labels).
+    seed : int
+        Seed of the run.
+
+    Raises
+    ------
+    ValueError
+        The bag lacks a topic or a step that a report needs.
+    """
+    data = bag if isinstance(bag, BagData) else read_bag(bag, TOPICS)
+    absent = [t for t in TOPICS if t not in data.topics]
+    if absent:
+        raise ValueError(f"bag {data.path} lacks topics {absent}")
+    truth_fields = data["/ground_truth"]
+    steps = np.unique(truth_fields["step"])
+    truth = _by_step(truth_fields, steps)
+    speed = _by_step(data["/ground_speed"], steps)
+    wheels = _by_step(data["/wheel_states"], steps)
+    commanded = data["/brake_command"]
+    answered = np.isin(steps, commanded["step"])
+    cmd = _by_step(commanded, steps[answered])
+    final = data["/sim_status"]
+    last = int(np.argmax(final["step"]))
+
+    def per_step(values: np.ndarray, fill) -> np.ndarray:
+        out = np.full((len(steps), *values.shape[1:]), fill, dtype=values.dtype)
+        out[answered] = values
+        return out
+
+    time = truth["header.stamp"]
+    landing = LandingResult(
+        scenario=scenario,
+        seed=seed,
+        dt=float(np.median(np.diff(time))) if len(time) > 1 else float("nan"),
+        reason=str(final["reason"][last]),
+        stopping_distance=float(final["stopping_distance"][last]),
+        stopping_time=float(final["stopping_time"][last]),
+        step=steps.astype(int),
+        time=time,
+        position=truth["position"],
+        speed=truth["speed"],
+        wheel_rate=truth["angular_rate"],
+        surface=truth["surface"],
+        optimal_slip=truth["optimal_slip"],
+        peak_friction=truth["peak_friction"],
+        slip=truth["slip"],
+        friction=truth["friction"],
+        normal_load=truth["normal_load"],
+        torque=truth["brake_torque"],
+        measured_speed=speed["speed"],
+        measured_wheel_rate=wheels["angular_rate"],
+        measured_torque=wheels["brake_torque"],
+        command=per_step(cmd["torque"], np.nan),
+    )
+    return ClosedLoopResult(
+        landing=landing,
+        policy=policy,
+        estimates=_estimates(data["/friction_estimate"]) if data.topics["/friction_estimate"].count else None,
+        setpoint=per_step(cmd["slip_setpoint"], np.nan),
+        mode=per_step(cmd["mode"].astype(int), NO_MODE),
+        limiting=per_step(cmd["torque"] < cmd["pilot_demand"][:, None] - 1e-9, False),
+        pilot_demand=per_step(cmd["pilot_demand"], np.nan),
+        measured_slip=np.full((len(steps), 2), np.nan),
+    )

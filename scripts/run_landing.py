@@ -1,0 +1,77 @@
+"""Run one closed-loop landing through the ROS graph and write its report.
+
+Every node is a separate process over DDS in a private ROS domain: simulator, estimator,
+controller and recorder. Ctrl-C or a failing node stops all of them; the exit status is
+non-zero and the message names the node.
+
+Example::
+
+    python scripts/run_landing.py --scenario DSW --policy mlp --out out/landing
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from ebrake_tools.bag_result import result_from_bag
+from ebrake_tools.orchestrator import MODES, POLICIES, GraphRunConfig, NodeFailedError, run_graph
+from ebrake_tools.report import write_report
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default="DSW", help="scenario name (e.g. DSW) or YAML path")
+    parser.add_argument("--policy", default="mlp", choices=POLICIES, help="controller set-point policy")
+    parser.add_argument("--seed", type=int, default=0, help="seed of sensor noise and MC dropout (>= 0)")
+    parser.add_argument("--mode", default="lockstep", choices=MODES)
+    parser.add_argument("--out", type=Path, default=Path("out/landing"), help="report folder (replaced)")
+    parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock bound of the run, s")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.out.exists():
+        shutil.rmtree(args.out)
+    config = GraphRunConfig(
+        scenario=args.scenario,
+        out_dir=args.out,
+        policy=args.policy,
+        seed=args.seed,
+        mode=args.mode,
+        timeout=args.timeout,
+    )
+    started = time.monotonic()
+    try:
+        run = run_graph(config)
+    except NodeFailedError as exc:
+        print(f"run_landing: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("run_landing: interrupted; every node was stopped", file=sys.stderr)
+        return 130
+    status = run.final_status
+    info = {
+        "mode": args.mode,
+        "wall_time_s": round(run.wall_time, 3),
+        "sim_time_s": round(run.sim_time, 3),
+        "real_time_factor": round(run.real_time_factor, 3),
+        "missed_steps": int(status.missed_steps) if status else None,
+        "rejected_commands": int(status.rejected_commands) if status else None,
+        "deadline_misses": int(status.deadline_misses) if status else None,
+        "total_wall_time_s": round(time.monotonic() - started, 1),
+    }
+    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed)
+    metrics = write_report(result, args.out, info)
+    print(json.dumps({"scenario": args.scenario, "policy": args.policy, **metrics.as_dict(), **info}, indent=2))
+    print(f"report: {args.out / 'report.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,53 @@
+"""What the estimator gives its consumers, free of ROS: the fields of FrictionEstimate they use.
+
+The integer constants equal the ``FrictionEstimate.STATUS_*`` message constants (a test parses
+the ``.msg`` file to keep them in step).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+STATUS_WARMING_UP = 0
+"""Window not yet full: no estimate."""
+STATUS_OK = 1
+"""Estimate valid."""
+STATUS_DEGRADED = 2
+"""Estimate valid but its normalized sigma is above the degraded threshold."""
+STATUS_STALE = 3
+"""No valid (slip, friction) pair for longer than the stale time."""
+STATUS_INVALID = 4
+"""The model's output was not a finite slip in (0, 1)."""
+USABLE_STATUSES = frozenset({STATUS_OK, STATUS_DEGRADED})
+"""Statuses whose optimal slip may become a set point."""
+
+
+@dataclass(frozen=True, slots=True)
+class SlipEstimate:
+    """One wheel's online optimal-slip estimate.
+
+    Attributes
+    ----------
+    step : int
+        Estimator tick (plant step k of the newest measurement taken).
+    time : float
+        Sim time stamp of the estimate (of its newest pair), s.
+    wheel : int
+        LEFT (0) or RIGHT (1).
+    optimal_slip : float
+        MC-dropout mean of lambda*, 1.
+    sigma : float
+        Predictive standard deviation of lambda*, 1.
+    normalized_sigma : float
+        sigma / optimal_slip, 1.
+    status : int
+        One of the STATUS_* constants.
+    """
+
+    step: int
+    time: float
+    wheel: int
+    optimal_slip: float
+    sigma: float
+    normalized_sigma: float
+    status: int
