@@ -30,6 +30,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=0, help="seed of sensor noise and MC dropout (>= 0)")
     parser.add_argument("--mode", default="lockstep", choices=MODES)
     parser.add_argument("--out", type=Path, default=Path("out/landing"), help="report folder (replaced)")
+    parser.add_argument("--no-record", action="store_true", help="no bag: print the run's figures, no report")
     parser.add_argument("--timeout", type=float, default=600.0, help="wall-clock bound of the run, s")
     return parser.parse_args(argv)
 
@@ -45,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         mode=args.mode,
         timeout=args.timeout,
+        record=not args.no_record,
     )
     started = time.monotonic()
     try:
@@ -66,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
         "deadline_misses": int(status.deadline_misses) if status else None,
         "total_wall_time_s": round(time.monotonic() - started, 1),
     }
+    if run.bag is None:
+        print(json.dumps({"scenario": args.scenario, "policy": args.policy, **info}, indent=2))
+        return 0
     result = result_from_bag(run.bag, args.policy, args.scenario, args.seed)
     metrics = write_report(result, args.out, info)
     print(json.dumps({"scenario": args.scenario, "policy": args.policy, **metrics.as_dict(), **info}, indent=2))

@@ -6,9 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from ebrake_controller.closed_loop import NO_MODE, ClosedLoopResult, EstimateHistory
 from ebrake_sim.landing import LandingResult
-
 from ebrake_tools.bag import BagData, read_bag
 
 TOPICS = ("/ground_truth", "/ground_speed", "/wheel_states", "/brake_command", "/friction_estimate", "/sim_status")
@@ -24,7 +24,7 @@ def _by_step(fields: dict[str, np.ndarray], steps: np.ndarray) -> dict[str, np.n
     return {name: values[rows] for name, values in fields.items()}
 
 
-def _estimates(fields: dict[str, np.ndarray]) -> EstimateHistory:
+def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> EstimateHistory:
     ticks = np.unique(fields["step"])
     shape = (len(ticks), 2)
     history = {name: np.full(shape, np.nan) for name in ("stamp", "optimal_slip", "sigma", "normalized_sigma")}
@@ -39,7 +39,7 @@ def _estimates(fields: dict[str, np.ndarray]) -> EstimateHistory:
         status[row, wheel] = fields["status"][j]
     return EstimateHistory(
         step=ticks.astype(int),
-        time=np.nanmax(history["stamp"], axis=1),
+        time=np.array([step_time[int(k)] for k in ticks]),
         stamp=history["stamp"],
         optimal_slip=history["optimal_slip"],
         sigma=history["sigma"],
@@ -113,7 +113,9 @@ def result_from_bag(bag: str | Path | BagData, policy: str, scenario: str, seed:
     return ClosedLoopResult(
         landing=landing,
         policy=policy,
-        estimates=_estimates(data["/friction_estimate"]) if data.topics["/friction_estimate"].count else None,
+        estimates=_estimates(data["/friction_estimate"], dict(zip(steps.tolist(), time.tolist(), strict=True)))
+        if data.topics["/friction_estimate"].count
+        else None,
         setpoint=per_step(cmd["slip_setpoint"], np.nan),
         mode=per_step(cmd["mode"].astype(int), NO_MODE),
         limiting=per_step(cmd["torque"] < cmd["pilot_demand"][:, None] - 1e-9, False),

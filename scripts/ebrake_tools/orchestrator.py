@@ -15,6 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
+from rclpy.context import Context
+from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ebrake_msgs.msg import SimStatus
@@ -165,16 +167,23 @@ def run_graph(config: GraphRunConfig) -> GraphRunResult:
     with reserve_domain_id() as lease, NodeGroup(log_dir=logs) as group:
         env = lease.env()
         apply_to_current_process(lease)
-        rclpy.init()
-        node = rclpy.create_node("ebrake_orchestrator")
+        # A context of its own: the caller may run rclpy in another domain (the test suite does).
+        context = Context()
+        rclpy.init(context=context, domain_id=lease.domain_id)
+        node = rclpy.create_node("ebrake_orchestrator", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
         try:
-            return _run(config, group, env, node, bag)
+            return _run(config, group, env, node, executor, bag)
         finally:
+            executor.shutdown()
             node.destroy_node()
-            rclpy.try_shutdown()
+            rclpy.try_shutdown(context=context)
 
 
-def _run(config: GraphRunConfig, group: NodeGroup, env: dict[str, str], node, bag: Path | None) -> GraphRunResult:
+def _run(
+    config: GraphRunConfig, group: NodeGroup, env: dict[str, str], node, executor: Executor, bag: Path | None
+) -> GraphRunResult:
     statuses: list[SimStatus] = []
     node.create_subscription(
         SimStatus, "/sim_status", statuses.append, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
@@ -220,9 +229,9 @@ def _run(config: GraphRunConfig, group: NodeGroup, env: dict[str, str], node, ba
     def connected(topic: str, pubs: int, subs: int) -> None:
         try:
             if pubs:
-                wait_for_publishers(node, topic, pubs, config.startup_timeout)
+                wait_for_publishers(node, topic, pubs, config.startup_timeout, executor)
             if subs:
-                wait_for_subscribers(node, topic, subs, config.startup_timeout)
+                wait_for_subscribers(node, topic, subs, config.startup_timeout, executor)
         except TimeoutError as exc:
             _check_alive(group)
             raise NodeFailedError("graph", str(exc)) from None
@@ -238,7 +247,7 @@ def _run(config: GraphRunConfig, group: NodeGroup, env: dict[str, str], node, ba
         if time.monotonic() - start > config.timeout:
             raise TimeoutError(f"roll did not end within {config.timeout:.0f} s wall time")
         _check_alive(group)
-        rclpy.spin_once(node, timeout_sec=0.05)
+        executor.spin_once(timeout_sec=0.05)
         if first_step_wall is None and statuses:
             first_step_wall = time.monotonic()
     end_wall = time.monotonic()
@@ -247,7 +256,7 @@ def _run(config: GraphRunConfig, group: NodeGroup, env: dict[str, str], node, ba
     # The FINISHED status may still be in flight when the process exits.
     deadline = time.monotonic() + 2.0
     while not (statuses and statuses[-1].state != SimStatus.STATE_RUNNING) and time.monotonic() < deadline:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        executor.spin_once(timeout_sec=0.05)
     _check_alive(group, allow_done=("sim",))
     final = statuses[-1] if statuses else None
     if bag is not None and final is not None:

@@ -15,6 +15,7 @@ import matplotlib
 matplotlib.use("Agg")  # reports are files; no display is needed or assumed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
 from ebrake_controller.closed_loop import ClosedLoopResult  # noqa: E402
 from ebrake_controller.metrics import RunMetrics, compute_metrics  # noqa: E402
 

@@ -27,11 +27,6 @@ import time
 from dataclasses import dataclass
 
 import rclpy
-from ebrake_estimator.estimate import SlipEstimate
-from ebrake_sim.actuator import load_actuator
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.sensors import Measurement
-from ebrake_sim.wait_set import SubscriptionWaiter
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -40,7 +35,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_controller.controller import Controller
 from ebrake_controller.parameters import PARAMETERS, config_from_parameters, read_parameters
+from ebrake_estimator.estimate import SlipEstimate
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, WheelStates
+from ebrake_sim.actuator import load_actuator
+from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.sensors import Measurement
+from ebrake_sim.wait_set import SubscriptionWaiter
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ESTIMATE_QOS = QoSProfile(
@@ -117,8 +117,10 @@ class ControllerNode(Node):
             self.create_subscription(GroundSpeed, "/ground_speed", self._on_speed, QOS),
             self.create_subscription(WheelStates, "/wheel_states", self._on_wheels, QOS),
             self.create_subscription(FrictionEstimate, "/friction_estimate", self._on_estimate, ESTIMATE_QOS),
-            self.create_subscription(GroundTruth, "/ground_truth", self._on_truth, QOS),
         ]
+        if self.core.config.setpoint.policy == "oracle":
+            # Only the oracle reads the truth; the other policies skip 1 kHz of messages they would drop.
+            subs.append(self.create_subscription(GroundTruth, "/ground_truth", self._on_truth, QOS))
         self._subs = subs
         self.waiter = SubscriptionWaiter(self, subs)
         self.get_logger().info(
@@ -135,6 +137,8 @@ class ControllerNode(Node):
                 values[param.name] = param.value
             elif param.name in ("decimation", "lockstep", "input_wait", "aircraft_file", "use_sim_time"):
                 return SetParametersResult(successful=False, reason=f"{param.name} is read at startup only")
+        if (values["policy"] == "oracle") != (self.core.config.setpoint.policy == "oracle"):
+            return SetParametersResult(successful=False, reason="policy oracle can only be chosen at startup")
         try:
             config = config_from_parameters(values)
         except (ValueError, TypeError) as exc:

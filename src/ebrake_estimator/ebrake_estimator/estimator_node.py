@@ -20,8 +20,6 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_share_directory
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.sensors import Measurement
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -32,6 +30,8 @@ from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.estimate import SlipEstimate
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
+from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.sensors import Measurement
 
 KINDS = ("mlp", "baseline")
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

@@ -1,4 +1,4 @@
-# Progress and health of the simulator: published every step, and once more with FINISHED/ABORTED at the end.
+# Progress and health of the simulator: published every 100 steps, and once more with FINISHED/ABORTED at the end.
 uint8 STATE_RUNNING=0
 uint8 STATE_FINISHED=1        # roll ended at the stop-speed threshold
 uint8 STATE_ABORTED=2         # roll ended for another reason (time limit, error)

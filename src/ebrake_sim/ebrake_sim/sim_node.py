@@ -1,14 +1,14 @@
 """ROS 2 node around the plant: publishes the sensors, the ground truth and /clock; takes brake commands.
 
 Lockstep mode (deterministic): at step k the node publishes /clock (t_k), /ground_speed,
-/wheel_states, /ground_truth and /sim_status for step k, then waits up to
+/wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits up to
 ``lockstep_timeout`` wall seconds for a /brake_command with ``step == k``, applies it and
 integrates to k + 1. A command that does not come in time is replaced by the last valid
 one (counted in ``SimStatus.missed_steps``); one with NaN, inf or a negative torque is
 rejected, the last valid command answers the step (``rejected_commands``); a command
 for another step is stale and ignored. Before step 0 the node waits up to
 ``start_timeout`` for a publisher on /brake_command and ``min_subscribers`` subscribers
-on /wheel_states (one on /ground_speed), so nothing of step 0 is lost to discovery.
+on /wheel_states and /ground_speed, so nothing of step 0 is lost to discovery.
 
 Wall-clock mode (real time): step k is published at wall time t0 + k dt, the newest
 command received for a step <= k is applied, and a step whose work ends after its
@@ -56,6 +56,8 @@ STATUS_ACK_TIMEOUT_S = 0.5
 """How long the final status may take to be acknowledged by subscribers before exit, s (a bounded
 linger for retransmissions; Fast DDS acknowledges the last samples only at its next heartbeat)."""
 SERVICE_EVERY = 256
+STATUS_EVERY = 100
+"""Steps between two RUNNING /sim_status messages (progress only; the final status is always sent)."""
 """Steps between two turns of the executor (parameter services, graph events) during the roll."""
 
 
@@ -255,7 +257,8 @@ class SimNode(Node):
         truth.brake_torque[0], truth.brake_torque[1] = t.torques
         self._pub_truth.publish(truth)
 
-        self._publish_status(state, ns)
+        if state != SimStatus.STATE_RUNNING or k % STATUS_EVERY == 0:
+            self._publish_status(state, ns)
 
     def _publish_status(self, state: int, ns: int) -> None:
         status = self._msg_status
@@ -280,7 +283,7 @@ class SimNode(Node):
         def ready() -> bool:
             return (
                 self._pub_wheels.get_subscription_count() >= need
-                and self._pub_speed.get_subscription_count() >= min(need, 1)
+                and self._pub_speed.get_subscription_count() >= need
                 and (need == 0 or self._sub_command.get_publisher_count() >= 1)
             )
 
@@ -297,7 +300,7 @@ class SimNode(Node):
             detail = (
                 f"{self._pub_wheels.get_subscription_count()} subscriber(s) on /wheel_states (need"
                 f" {self._min_subscribers}), {self._pub_speed.get_subscription_count()} on /ground_speed (need"
-                f" {min(self._min_subscribers, 1)}), {self._sub_command.get_publisher_count()} publisher(s) on"
+                f" {self._min_subscribers}), {self._sub_command.get_publisher_count()} publisher(s) on"
                 " /brake_command (need 1)"
             )
             if self._mode == "lockstep":
