@@ -1,0 +1,127 @@
+#!/usr/bin/env python3
+"""Generate the dataset, train the optimal-slip MLP, calibrate its uncertainty and write the artifact.
+
+Reproduces the committed artifact (src/ebrake_estimator/models/slip_mlp.pt) with the defaults:
+
+    .venv/bin/python scripts/train_estimator.py --dataset braking --training adam
+
+and the paper's recipe on the paper's dataset (10 min on one core) with:
+
+    .venv/bin/python scripts/train_estimator.py --dataset paper --training paper --output out/paper.pt
+
+Prints the generation time, the training time and the validation/test figures;
+the same figures are stored in the artifact's ``metrics``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+for package in ("ebrake_sim", "ebrake_estimator"):
+    if str(ROOT / "src" / package) not in sys.path:
+        sys.path.insert(0, str(ROOT / "src" / package))
+
+import torch  # noqa: E402
+
+from ebrake_estimator.artifact import DEFAULT_ARTIFACT, save_artifact  # noqa: E402
+from ebrake_estimator.calibration import (  # noqa: E402
+    conformal_rescale,
+    fit_max_likelihood,
+    mc_dropout,
+    residual_sigma,
+)
+from ebrake_estimator.dataset import DATASET_CONFIGS, build_split  # noqa: E402
+from ebrake_estimator.metrics import summarize  # noqa: E402
+from ebrake_estimator.model import MlpConfig  # noqa: E402
+from ebrake_estimator.training import TRAINING_CONFIGS, train  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point; returns the exit status."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dataset", choices=sorted(DATASET_CONFIGS), default="braking", help="dataset configuration")
+    parser.add_argument("--training", choices=sorted(TRAINING_CONFIGS), default="adam", help="training recipe")
+    parser.add_argument("--epochs", type=int, help="override the recipe's epochs (the artifact records it)")
+    parser.add_argument("--seed", type=int, help="override the training seed")
+    parser.add_argument("--lam-star-max", type=float, help="override the dataset's largest optimal slip")
+    parser.add_argument("--output", type=Path, default=DEFAULT_ARTIFACT, help="artifact path")
+    parser.add_argument("--samples", type=int, default=500, help="MC-dropout passes S for calibration and metrics")
+    parser.add_argument("--eval-stride", type=int, default=10, help="use every k-th validation/test window for MC")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (the machine is shared)")
+    parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+
+    data_config = DATASET_CONFIGS[args.dataset]
+    if args.lam_star_max is not None:
+        data_config = replace(data_config, lam_star_max=args.lam_star_max)
+    train_config = TRAINING_CONFIGS[args.training]
+    if args.epochs is not None:
+        train_config = replace(train_config, epochs=args.epochs)
+    if args.seed is not None:
+        train_config = replace(train_config, seed=args.seed)
+    mlp_config = MlpConfig(window=data_config.window)
+
+    start = time.perf_counter()
+    splits = {split: build_split(data_config, split) for split in ("train", "val", "test")}
+    generation_s = time.perf_counter() - start
+    sizes = {split: len(ws) for split, ws in splits.items()}
+    print(f"dataset {data_config.name}: {sizes} windows generated in {generation_s:.2f} s")
+
+    result = train(
+        mlp_config, train_config, splits["train"], splits["val"].every(args.eval_stride), not args.no_progress
+    )
+    final = result.history[-1]
+    print(
+        f"training {train_config.name}: {result.seconds:.1f} s, final loss {final['train_loss']:.4f}, "
+        f"val RMSE {final['val_rmse']:.5f}"
+    )
+
+    val, test = splits["val"].every(args.eval_stride), splits["test"].every(args.eval_stride)
+    val_mean, val_var = mc_dropout(result.model, val.x, samples=args.samples, seed=1)
+    uncalibrated = residual_sigma(val_mean, val_var, val.target)
+    likelihood = fit_max_likelihood(val_mean, val_var, val.target)
+    calibrated = conformal_rescale(likelihood, val_mean, val_var, val.target, level=0.95)
+    calibrations = {"uncalibrated": uncalibrated, "max_likelihood": likelihood, "calibrated": calibrated}
+    test_mean, test_var = mc_dropout(result.model, test.x, samples=args.samples, seed=2)
+    metrics = {
+        "generation_seconds": generation_s,
+        "training_seconds": result.seconds,
+        "mc_samples": args.samples,
+        "eval_stride": args.eval_stride,
+        "calibrations": {name: asdict(c) for name, c in calibrations.items()},
+        "val": {name: summarize(val_mean, val.target, val.slip, c.std(val_var)) for name, c in calibrations.items()},
+        "test": {
+            name: summarize(test_mean, test.target, test.slip, c.std(test_var)) for name, c in calibrations.items()
+        },
+    }
+    training = {**asdict(train_config), "seconds": result.seconds, "history": result.history}
+    path = save_artifact(
+        args.output,
+        result.model,
+        calibrated,
+        uncalibrated,
+        training=training,
+        dataset=asdict(data_config),
+        dataset_hash=data_config.settings_hash(),
+        metrics=metrics,
+    )
+    for name, c in calibrations.items():
+        t = metrics["test"][name]["all"]
+        print(
+            f"{name:>15}: Sigma {c.sigma_obs:.3e}, MC scale {c.mc_scale:.3f}; test RMSE {t['rmse']:.5f}, "
+            f"NLL {t['nll']:.3f}, 95% coverage {t['coverage']:.3f}"
+        )
+    print(json.dumps(metrics["test"]["calibrated"], indent=1))
+    print(f"wrote {path} ({path.stat().st_size} bytes)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
