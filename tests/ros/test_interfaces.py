@@ -8,9 +8,10 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from ebrake_tools.processes import NodeProcess
 from msg_samples import MESSAGE_TYPES, sample, topic_of
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ebrake_tools.processes import NodeProcess
 
 HERE = Path(__file__).parent
 

@@ -22,8 +22,6 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ebrake_sim.sensors import Measurement
-
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, load_artifact
 from ebrake_estimator.estimate import (
     STATUS_DEGRADED,
@@ -36,6 +34,7 @@ from ebrake_estimator.estimate import (
 from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
 from ebrake_estimator.reconstruction import ReconstructionConfig, WheelDynamics, WheelReconstructor
 from ebrake_estimator.window import SlipWindow
+from ebrake_sim.sensors import Measurement
 
 WHEELS = 2
 
