@@ -1,0 +1,27 @@
+# Parameters of the ebrake anti-skid controller (ROS 2 parameter file:
+#   ros2 run ebrake_controller controller_node --ros-args --params-file controller.yaml).
+# The in-process loop reads the same file (ebrake_controller.parameters.load_controller_config).
+# Units and the reasoning behind each value: docs/controller.md.
+/**:
+  ros__parameters:
+    # Set-point policy: mlp | oracle | fixed | uncertainty_aware (oracle: evaluation only).
+    policy: mlp
+    fixed_setpoint: 0.10          # 1, set point of the fixed policy
+    fallback_setpoint: 0.06       # 1, used when the estimate is unusable (smallest reference lambda*, snow)
+    conservative_setpoint: 0.06   # 1, lambda_c, floor of the uncertainty_aware set point
+    min_setpoint: 0.03            # 1, clip range of any set point
+    max_setpoint: 0.30            # 1
+    max_estimate_age: 0.05        # s, sim time since the estimate's stamp beyond which it is stale
+    confidence_sigmas: 1.0        # 1, z: uncertainty_aware aims at max(lambda^ - z sigma, lambda_c)
+    sliding_mode:
+      reaching_gain: 20.0         # 1/s, k of s' = -k sat(s / phi)
+      boundary_layer: 0.10        # 1, phi; k / phi = 200 1/s is the loop bandwidth
+      integral_gain: 0.0          # 1/s, conditional integrator k_i (0: off)
+    observer_time_constant: 0.002 # s, wheel-acceleration filter of the tire-torque observer
+    min_speed: 3.0                # m/s, anti-skid cut-out speed (pilot demand passed through below)
+    measurement_timeout: 0.02     # s, hold on missing data before release to the pilot
+    lock_slip: 0.95               # 1, measured slip from which a wheel counts as locked
+    pilot:
+      torque: 8000.0              # N m per wheel, maximum-effort demand (the actuator's max torque)
+      delay: 0.0                  # s after touchdown
+      ramp_time: 0.2              # s from 0 to the full demand

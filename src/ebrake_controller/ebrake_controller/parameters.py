@@ -1,0 +1,180 @@
+"""Controller parameters: the names the node declares, and their mapping onto ControllerConfig.
+
+Parameter names are the ROS parameter names of ``config/controller.yaml`` (nested
+groups flattened with dots, as ROS 2 does): ``policy``, ``sliding_mode.reaching_gain``,
+``pilot.torque``, ... :data:`PARAMETERS` lists each with its unit and description, for
+the node's parameter descriptors; :func:`config_from_parameters` builds the validated
+:class:`~ebrake_controller.controller.ControllerConfig` from such a flat mapping, so
+the node and the in-process loop share one translation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ebrake_controller.controller import ControllerConfig
+from ebrake_controller.pilot import PilotDemand
+from ebrake_controller.setpoint import SetpointParams
+from ebrake_controller.sliding_mode import SlidingModeGains
+
+PACKAGE = "ebrake_controller"
+FILE_NAME = "controller.yaml"
+
+
+def default_parameter_file() -> Path:
+    """The package's ``config/controller.yaml``: the source tree's when running from it, else the installed one.
+
+    Raises
+    ------
+    FileNotFoundError
+        If neither the source tree nor the ament index has it.
+    """
+    source = Path(__file__).resolve().parents[1] / "config" / FILE_NAME
+    if source.is_file():
+        return source
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    except ImportError:
+        raise FileNotFoundError(
+            f"no config/{FILE_NAME} next to {PACKAGE} and ament_index_python is not importable"
+        ) from None
+    try:
+        return Path(get_package_share_directory(PACKAGE)) / "config" / FILE_NAME
+    except PackageNotFoundError:
+        raise FileNotFoundError(
+            f"no config/{FILE_NAME} next to {PACKAGE} and {PACKAGE} is not in the ament index"
+        ) from None
+
+
+PARAMETERS: dict[str, tuple[str, str]] = {
+    "policy": ("", "set-point policy: mlp, oracle (evaluation only), fixed, uncertainty_aware"),
+    "fixed_setpoint": ("1", "slip set point of the fixed policy"),
+    "fallback_setpoint": ("1", "slip set point when the policy's is unusable"),
+    "conservative_setpoint": ("1", "floor of the uncertainty_aware set point"),
+    "min_setpoint": ("1", "lower clip of any set point"),
+    "max_setpoint": ("1", "upper clip of any set point"),
+    "max_estimate_age": ("s", "oldest estimate (sim time since its stamp) still used"),
+    "confidence_sigmas": ("1", "z of the uncertainty_aware set point lambda^ - z sigma"),
+    "sliding_mode.reaching_gain": ("1/s", "reaching gain k of s' = -k sat(s / phi)"),
+    "sliding_mode.boundary_layer": ("1", "boundary layer phi, in slip"),
+    "sliding_mode.integral_gain": ("1/s", "conditional integrator gain k_i (0: off)"),
+    "observer_time_constant": ("s", "wheel-acceleration filter time constant of the tire-torque observer"),
+    "min_speed": ("m/s", "anti-skid cut-out speed"),
+    "measurement_timeout": ("s", "hold on missing data before release to the pilot's demand"),
+    "lock_slip": ("1", "measured slip from which a wheel counts as locked"),
+    "pilot.torque": ("N m", "pilot's brake torque demand per wheel after the ramp"),
+    "pilot.delay": ("s", "time after touchdown before the pilot brakes"),
+    "pilot.ramp_time": ("s", "time for the demand to ramp from 0 to pilot.torque"),
+}
+"""Every controller parameter: name -> (unit, description)."""
+
+_SETPOINT_FIELDS = (
+    "policy",
+    "fixed_setpoint",
+    "fallback_setpoint",
+    "conservative_setpoint",
+    "min_setpoint",
+    "max_setpoint",
+    "max_estimate_age",
+    "confidence_sigmas",
+)
+
+
+def flatten(section: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested parameter groups as ROS names: ``{"pilot": {"torque": 1}}`` -> ``{"pilot.torque": 1}``."""
+    flat: dict[str, Any] = {}
+    for key, value in section.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def _number(values: Mapping[str, Any], name: str) -> Any:
+    """Ints become floats (YAML ``20`` for ``20.0``); anything else is left to the dataclass checks."""
+    value = values[name]
+    return float(value) if isinstance(value, int) and not isinstance(value, bool) else value
+
+
+def config_from_parameters(values: Mapping[str, Any]) -> ControllerConfig:
+    """ControllerConfig from a flat mapping of every name in :data:`PARAMETERS`.
+
+    Raises
+    ------
+    ValueError
+        A missing or unknown name (listed), or a value out of range (the dataclass names it).
+    """
+    unknown = sorted(set(values) - set(PARAMETERS))
+    missing = sorted(set(PARAMETERS) - set(values))
+    if unknown or missing:
+        raise ValueError(f"controller parameters: unknown {unknown}, missing {missing}; expected {sorted(PARAMETERS)}")
+    setpoint = SetpointParams(**{name: _number(values, name) for name in _SETPOINT_FIELDS})
+    gains = SlidingModeGains(
+        reaching_gain=_number(values, "sliding_mode.reaching_gain"),
+        boundary_layer=_number(values, "sliding_mode.boundary_layer"),
+        integral_gain=_number(values, "sliding_mode.integral_gain"),
+    )
+    pilot = PilotDemand(
+        torque=_number(values, "pilot.torque"),
+        delay=_number(values, "pilot.delay"),
+        ramp_time=_number(values, "pilot.ramp_time"),
+    )
+    return ControllerConfig(
+        gains=gains,
+        setpoint=setpoint,
+        pilot=pilot,
+        observer_time_constant=_number(values, "observer_time_constant"),
+        min_speed=_number(values, "min_speed"),
+        measurement_timeout=_number(values, "measurement_timeout"),
+        lock_slip=_number(values, "lock_slip"),
+    )
+
+
+def read_parameters(path: str | Path | None = None) -> dict[str, Any]:
+    """The flat parameters of a ROS 2 parameter file (the ``/**`` or first node's ``ros__parameters``).
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        Parameter file; default :func:`default_parameter_file`.
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        Missing file, or not a ROS 2 parameter file.
+    """
+    path = Path(path) if path is not None else default_parameter_file()
+    if not path.is_file():
+        raise FileNotFoundError(f"controller parameter file {str(path)!r} does not exist")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"controller parameter file {str(path)!r} is not valid YAML: {exc}") from None
+    if not isinstance(doc, Mapping) or not doc:
+        raise ValueError(f"controller parameter file {str(path)!r} must map a node name to ros__parameters")
+    node = doc.get("/**", next(iter(doc.values())))
+    if not isinstance(node, Mapping) or not isinstance(node.get("ros__parameters"), Mapping):
+        raise ValueError(f"controller parameter file {str(path)!r}: no ros__parameters mapping under the node name")
+    return flatten(node["ros__parameters"])
+
+
+def load_controller_config(path: str | Path | None = None, **overrides: Any) -> ControllerConfig:
+    """ControllerConfig from a parameter file, with ROS-named overrides (``policy="oracle"``).
+
+    Overrides use the flat names with dots replaced by double underscores where a Python
+    keyword is needed: ``sliding_mode__reaching_gain=30.0``.
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        Missing file, bad names, or values out of range.
+    """
+    values = read_parameters(path)
+    values.update({name.replace("__", "."): value for name, value in overrides.items()})
+    return config_from_parameters(values)
