@@ -144,8 +144,7 @@ class ControllerNode(Node):
         except (ValueError, TypeError) as exc:
             self.get_logger().warning(f"rejected parameter update {[p.name for p in params]}: {exc}")
             return SetParametersResult(successful=False, reason=str(exc))
-        self.core.config = config
-        self.core.policy.params = config.setpoint
+        self.core.reconfigure(config)
         return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------------------------
