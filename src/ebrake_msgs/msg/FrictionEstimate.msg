@@ -9,7 +9,7 @@ uint8 STATUS_STALE=3          # no valid (slip, friction) pair for too long
 uint8 STATUS_INVALID=4        # inputs or model output rejected
 
 std_msgs/Header header        # stamp: sim time of the newest pair in the window
-uint64 step                   # plant step index of the newest pair in the window, 1
+uint64 step                   # estimator tick: plant step k of the newest measurement taken, 1
 uint8 wheel                   # LEFT or RIGHT
 float64 optimal_slip          # MC-dropout mean of the optimal slip lambda*, 1
 float64 sigma                 # predictive standard deviation of lambda*, 1
