@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Sets up what is missing and skips what is current: the venv with the pinned packages
+# (requirements.txt), then a colcon build of the workspace (src/). Run, not sourced, so that
+# any failing step stops it; scripts/bootstrap.sh runs it and then sets up the environment.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+VENV="$ROOT/.venv"
+STAMPS="$ROOT/.stamps"
+mkdir -p "$STAMPS"
+
+req_hash="$(sha256sum "$ROOT/requirements.txt" | cut -c1-16)"
+if [[ ! -x "$VENV/bin/python" || "$(cat "$STAMPS/venv" 2>/dev/null)" != "$req_hash" ]]; then
+  echo "[setup] creating venv with the pinned packages (first run: about 2 min)" >&2
+  rm -f "$STAMPS/venv" "$STAMPS/build"
+  python3.11 -m venv "$VENV"
+  "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.txt"
+  echo "$req_hash" > "$STAMPS/venv"
+fi
+
+# Rebuild when any file under src/ changed since the last build (or was added/removed).
+src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -printf '%P %T@ %s\n' | sort | sha256sum | cut -c1-16)"
+if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ]]; then
+  echo "[setup] colcon build of src/ (about 20 s)" >&2
+  rm -f "$STAMPS/build"
+  export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" PATH="$VENV/bin:$PATH"
+  if ! (cd "$ROOT" && colcon --log-base log build --symlink-install --event-handlers console_cohesion- \
+      --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF >"$STAMPS/build.log" 2>&1); then
+    echo "[setup] colcon build failed; see $STAMPS/build.log" >&2
+    tail -40 "$STAMPS/build.log" >&2
+    exit 1
+  fi
+  echo "$src_hash" > "$STAMPS/build"
+fi
