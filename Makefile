@@ -1,7 +1,7 @@
 # The two commands of the README. Each target first runs scripts/bootstrap.sh, which creates the
 # venv with the pinned packages and builds the workspace only when they are missing or out of date.
 SHELL := /bin/bash
-.SHELLFLAGS := -euo pipefail -c
+.SHELLFLAGS := -eo pipefail -c
 BOOT := . scripts/bootstrap.sh &&
 SCENARIO ?= DSW
 POLICY ?= mlp
