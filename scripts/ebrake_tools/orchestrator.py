@@ -5,18 +5,26 @@ controller and the simulator, waits on the graph until each one's topics are con
 lets the simulator run the roll in lockstep (or wall-clock) mode to its end, and stops
 everything. A child that exits with an error, or Ctrl-C, stops all the others; the
 failure names the node. Nothing is left running in any case.
+
+For fault injection (``ebrake_tools.faults``) a run can remap topics of a node
+(``GraphRunConfig.remaps``) and carry hooks (``GraphRunConfig.hooks``, see :class:`GraphHook`)
+that start extra processes before the simulator and act during the roll (kill, restart or pause
+a node, set parameters); a node a hook stops on purpose is not a failure of the run.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ebrake_msgs.msg import SimStatus
@@ -36,6 +44,7 @@ GRAPH_TOPICS = (
     "/sim_status:ebrake_msgs/msg/SimStatus",
     "/friction_estimate:ebrake_msgs/msg/FrictionEstimate",
     "/brake_command:ebrake_msgs/msg/BrakeCommand",
+    "/diagnostics:diagnostic_msgs/msg/DiagnosticArray",
 )
 """What a graph run records, typed so the recorder subscribes before any publisher exists."""
 
@@ -72,6 +81,10 @@ class GraphRunConfig:
         Wall-clock bound on the whole run, s, > 0.
     startup_timeout : float
         Wall-clock bound on discovery of each connection, s, > 0.
+    remaps : dict
+        Extra topic remaps per node (``sim``, ``estimator``, ``controller``), as ``"/from:=/to"`` rules.
+    hooks : tuple
+        :class:`GraphHook` objects driven during the run.
     """
 
     scenario: str
@@ -85,6 +98,8 @@ class GraphRunConfig:
     controller_params: dict[str, object] = field(default_factory=dict)
     timeout: float = 600.0
     startup_timeout: float = 30.0
+    remaps: dict[str, Sequence[str]] = field(default_factory=dict)
+    hooks: tuple[GraphHook, ...] = ()
 
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
@@ -95,6 +110,72 @@ class GraphRunConfig:
             raise ValueError(f"GraphRunConfig.seed must be >= 0, got {self.seed}")
         if not self.timeout > 0 or not self.startup_timeout > 0:
             raise ValueError("GraphRunConfig.timeout and .startup_timeout must be > 0 s")
+        unknown = sorted(set(self.remaps) - {"sim", "estimator", "controller"})
+        if unknown:
+            raise ValueError(f"GraphRunConfig.remaps: unknown nodes {unknown}; use sim, estimator, controller")
+
+
+@dataclass
+class GraphRun:
+    """What a :class:`GraphHook` sees of a running graph.
+
+    Parameters
+    ----------
+    config : GraphRunConfig
+        The run.
+    group : NodeGroup
+        The node processes (``recorder``, ``estimator``, ``controller``, ``sim``, and what hooks added).
+    env : dict
+        Environment of the run's processes (its private ROS domain).
+    node : Node
+        The orchestrator's own node, in the run's domain (spun by the orchestrator between polls).
+    statuses : list of SimStatus
+        The simulator's status messages so far (one per 100 steps).
+    bag : Path or None
+        The bag being recorded.
+    expected_exits : set of int
+        ``id()`` of the processes a hook stopped on purpose: their exit is not a failure.
+    """
+
+    config: GraphRunConfig
+    group: NodeGroup
+    env: dict[str, str]
+    node: Node
+    statuses: list[SimStatus]
+    bag: Path | None
+    expected_exits: set[int] = field(default_factory=set)
+
+    @property
+    def sim_time(self) -> float:
+        """Sim time of the latest status, s (0 before the first)."""
+        return self.statuses[-1].elapsed if self.statuses else 0.0
+
+    def process(self, name: str) -> NodeProcess:
+        """The latest started process labelled ``name``.
+
+        Raises
+        ------
+        KeyError
+            If there is none.
+        """
+        for proc in reversed(self.group.nodes):
+            if proc.name == name:
+                return proc
+        raise KeyError(f"no process {name!r} in this run")
+
+    def expect_exit(self, process: NodeProcess) -> None:
+        """Mark ``process`` as stopped on purpose: its exit does not fail the run."""
+        self.expected_exits.add(id(process))
+
+
+class GraphHook(Protocol):
+    """Something a run drives; every method is optional.
+
+    ``before_sim(run)`` is called once the estimator and the controller are started and before the
+    simulator is; ``poll(run)`` on every turn of the orchestrator's loop during the roll (about
+    every 50 ms wall, or at each status); ``finish(run)`` once the roll ended or failed, before the
+    nodes are stopped.
+    """
 
 
 @dataclass
@@ -127,11 +208,24 @@ class GraphRunResult:
         return self.sim_time / self.wall_time if self.wall_time > 0 else float("nan")
 
 
-def _check_alive(group: NodeGroup, allow_done: tuple[str, ...] = ()) -> None:
+def _check_alive(
+    group: NodeGroup, allow_done: tuple[str, ...] = (), expected: set[int] | frozenset = frozenset()
+) -> None:
     for node in group.nodes:
         code = node.returncode
-        if code is not None and not (code == 0 and node.name in allow_done):
+        if code is not None and id(node) not in expected and not (code == 0 and node.name in allow_done):
             raise NodeFailedError(node.name, f"exited with status {code}", node.log_tail())
+
+
+def _remap_args(rules: Sequence[str]) -> list[str]:
+    return ["--ros-args", *[arg for rule in rules for arg in ("-r", rule)], "--"] if rules else []
+
+
+def _call_hooks(hooks: Sequence[GraphHook], method: str, run: GraphRun) -> None:
+    for hook in hooks:
+        call = getattr(hook, method, None)
+        if call is not None:
+            call(run)
 
 
 def _await_recorded(bag: Path, last_step: int, timeout: float) -> None:
@@ -202,16 +296,35 @@ def _run(
         )
         listeners += 1
     seed = {"seed": config.seed}
+    # The estimator and the controller check each message's stamp against its step at the plant rate.
+    rate = {"rate_hz": float(config.sim_params["rate_hz"])} if "rate_hz" in config.sim_params else {}
     group.start(
-        "ebrake_estimator", "estimator_node", env, node_name="estimator", params={**seed, **config.estimator_params}
+        "ebrake_estimator",
+        "estimator_node",
+        env,
+        node_name="estimator",
+        params={**seed, **rate, **config.estimator_params},
+        extra_args=_remap_args(config.remaps.get("estimator", ())),
     )
     group.start(
         "ebrake_controller",
         "controller_node",
         env,
         node_name="controller",
-        params={"policy": config.policy, **config.controller_params},
+        params={"policy": config.policy, **rate, **config.controller_params},
+        extra_args=_remap_args(config.remaps.get("controller", ())),
     )
+    run = GraphRun(config, group, env, node, statuses, bag)
+    try:
+        return _roll(config, run, executor, listeners)
+    finally:
+        _call_hooks(config.hooks, "finish", run)
+
+
+def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: int) -> GraphRunResult:
+    group, env, node, statuses, bag = run.group, run.env, run.node, run.statuses, run.bag
+    seed = {"seed": config.seed}
+    _call_hooks(config.hooks, "before_sim", run)
     group.start(
         "ebrake_sim",
         "sim_node",
@@ -224,6 +337,7 @@ def _run(
             **seed,
             **config.sim_params,
         },
+        extra_args=_remap_args(config.remaps.get("sim", ())),
     )
 
     def connected(topic: str, pubs: int, subs: int) -> None:
@@ -233,7 +347,7 @@ def _run(
             if subs:
                 wait_for_subscribers(node, topic, subs, config.startup_timeout, executor)
         except TimeoutError as exc:
-            _check_alive(group)
+            _check_alive(group, expected=run.expected_exits)
             raise NodeFailedError("graph", str(exc)) from None
 
     connected("/wheel_states", 1, listeners)
@@ -246,10 +360,11 @@ def _run(
     while sim.returncode is None:
         if time.monotonic() - start > config.timeout:
             raise TimeoutError(f"roll did not end within {config.timeout:.0f} s wall time")
-        _check_alive(group)
+        _check_alive(group, expected=run.expected_exits)
         executor.spin_once(timeout_sec=0.05)
         if first_step_wall is None and statuses:
             first_step_wall = time.monotonic()
+        _call_hooks(config.hooks, "poll", run)
     end_wall = time.monotonic()
     if sim.returncode != 0:
         raise NodeFailedError("sim", f"exited with status {sim.returncode}", sim.log_tail())
@@ -257,16 +372,16 @@ def _run(
     deadline = time.monotonic() + 2.0
     while not (statuses and statuses[-1].state != SimStatus.STATE_RUNNING) and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
-    _check_alive(group, allow_done=("sim",))
+    _check_alive(group, allow_done=("sim",), expected=run.expected_exits)
     final = statuses[-1] if statuses else None
-    if bag is not None and final is not None:
+    recorder_stopped = any(n.name == "recorder" and id(n) in run.expected_exits for n in group.nodes)
+    if bag is not None and final is not None and not recorder_stopped:
         _await_recorded(bag, final.step, config.startup_timeout)
     codes = group.stop_all()
-    failed = {name: code for name, code in codes.items() if code not in (0, None)}
+    failed = [n for n in group.nodes if n.returncode not in (0, None) and id(n) not in run.expected_exits]
     if failed:
-        name, code = next(iter(failed.items()))
-        culprit = next(n for n in group.nodes if n.name == name)
-        raise NodeFailedError(name, f"exited with status {code} at shutdown", culprit.log_tail())
+        culprit = failed[0]
+        raise NodeFailedError(culprit.name, f"exited with status {culprit.returncode} at shutdown", culprit.log_tail())
     return GraphRunResult(
         bag=bag,
         final_status=final,

@@ -13,10 +13,22 @@ then publishes the command answering step k. In lockstep this makes the graph co
 the in-process loop computes. What did not arrive in time is treated as missing: a missing
 measurement part enters the core as NaN (anti-skid holds, then releases to the pilot's
 demand after ``measurement_timeout``), a missing estimate ages into the fallback set point.
-With ``lockstep: false`` (wall-clock runs) the node never waits.
+An input that once did not come in time (sensor loss, estimator process gone) is then waited
+for only ``lost_input_wait``, until it comes in time again: the roll goes on at speed on
+what is there, and the status says which input is not waited for. With ``lockstep: false``
+(wall-clock runs) the node waits for the estimates never and for the second measurement of a
+step at most half a period.
+
+Every input is checked before it reaches the core (:mod:`ebrake_sim.input_guard`): a message
+whose stamp does not match its step (``rate_hz``: stale, in the future, jumping back), a
+duplicate, out-of-order or late step, a measured value outside ``limits.*`` (NaN, inf,
+negative, absurd) or an estimate that is not a finite slip in (0, 1) with sigma >= 0 is
+rejected with a log line naming topic, field and value and a counter published on
+``/diagnostics``. A rejected measurement value enters the core as missing; a rejected
+estimate as an INVALID one, so that wheel runs at the fallback set point from that step on.
 
 Parameter updates at runtime are validated as a whole; an out-of-range or wrong-typed value
-is rejected with the reason and the running configuration stays.
+is rejected with the reason (logged and counted) and the running configuration stays.
 """
 
 from __future__ import annotations
@@ -27,6 +39,7 @@ import time
 from dataclasses import dataclass
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -35,10 +48,20 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_controller.controller import Controller
 from ebrake_controller.parameters import PARAMETERS, config_from_parameters, read_parameters
-from ebrake_estimator.estimate import SlipEstimate
+from ebrake_estimator.estimate import STATUS_INVALID, USABLE_STATUSES, SlipEstimate
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, WheelStates
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.input_guard import (
+    DIAGNOSTICS_TOPIC,
+    InputGuard,
+    StepClock,
+    declare_limits,
+    guard_parameters,
+    rate_descriptor,
+    stamp_seconds,
+    step_problem,
+)
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.wait_set import SubscriptionWaiter
 
@@ -52,6 +75,17 @@ SERVICE_EVERY = 200
 """Loop turns between two executor turns (parameter services, graph events)."""
 IDLE_WAIT_S = 0.05
 """Longest wait per loop turn when nothing is pending, wall s (bounds the reaction to SIGINT)."""
+DIAGNOSTICS_EVERY = 100
+"""Answered steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
+DIAGNOSTICS_MIN_GAP = 10
+WARN_PERIOD_S = 1.0
+SPEED, WHEELS, ESTIMATES = "/ground_speed", "/wheel_states", "/friction_estimate"
+STARTUP_ONLY = ("decimation", "lockstep", "input_wait", "lost_input_wait", "rate_hz", "aircraft_file", "use_sim_time")
+STATUS_MAX = STATUS_INVALID
+"""Highest FrictionEstimate.STATUS_* value."""
+STAMP_SLACK_S = 1e-6
+IN_TIME_AGAIN = 3
+"""Consecutive in-time arrivals after which a lost or late input is waited for in full again."""
 
 
 @dataclass
@@ -60,7 +94,7 @@ class _Pending:
 
     step: int
     time: float
-    deadline: float
+    created: float
     speed: float = math.nan
     rates: tuple[float, float] = (math.nan, math.nan)
     torques: tuple[float, float] = (math.nan, math.nan)
@@ -68,8 +102,10 @@ class _Pending:
     have_wheels: bool = False
 
 
-def _stamp_seconds(stamp) -> float:
-    return stamp.sec + 1e-9 * stamp.nanosec
+def _wait_param(description: str, default: float) -> tuple[float, ParameterDescriptor]:
+    return default, ParameterDescriptor(
+        description=description, floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]
+    )
 
 
 class ControllerNode(Node):
@@ -94,29 +130,44 @@ class ControllerNode(Node):
         self._lockstep = p("lockstep", True, ParameterDescriptor(description="wait for each step's inputs")).value
         self._input_wait = p(
             "input_wait",
-            0.5,
-            ParameterDescriptor(
-                description="longest wait for a step's inputs, wall s",
-                floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)],
-            ),
+            *_wait_param("longest wait for a step's inputs; keep below the simulator's lockstep_timeout, wall s", 0.25),
         ).value
+        self._lost_wait = p(
+            "lost_input_wait",
+            *_wait_param("wait for an input that last did not come in time (lost or late), wall s", 0.002),
+        ).value
+        self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
+        self._limits = declare_limits(self)
         aircraft_file = p("aircraft_file", "", ParameterDescriptor(description="aircraft YAML; empty: P180")).value
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
         self.core = Controller(
             config_from_parameters(values), load_aircraft(aircraft_file or None), load_actuator(aircraft_file or None)
         )
+        if not self._lockstep:
+            # Wall-clock: never wait for an estimate, and for a step's second measurement at most half a period.
+            self._input_wait = self._lost_wait = 0.5 / self._step_clock.rate_hz
+        self.guard = InputGuard(self.get_logger(), "controller: inputs")
+        guard_parameters(self, self.guard, lambda name: name in STARTUP_ONLY or name.startswith("limits."))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._pending: _Pending | None = None
+        self._answered = -1
+        self._last_step = {SPEED: -1, WHEELS: -1}
         self._estimates: list[SlipEstimate] = []
         self._newest_tick = [-1, -1]
+        self._newest_stamp = [-math.inf, -math.inf]
+        self._timely = {SPEED: True, WHEELS: True, ESTIMATES: True}
+        self._in_time = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
+        self.timeouts = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
         self._truth: dict[int, tuple[float, float]] = {}
         self._msg = BrakeCommand()
+        self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub = None  # created once the inputs are matched (see wait_for_inputs)
+        self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         subs = [
-            self.create_subscription(GroundSpeed, "/ground_speed", self._on_speed, QOS),
-            self.create_subscription(WheelStates, "/wheel_states", self._on_wheels, QOS),
-            self.create_subscription(FrictionEstimate, "/friction_estimate", self._on_estimate, ESTIMATE_QOS),
+            self.create_subscription(GroundSpeed, SPEED, self._on_speed, QOS),
+            self.create_subscription(WheelStates, WHEELS, self._on_wheels, QOS),
+            self.create_subscription(FrictionEstimate, ESTIMATES, self._on_estimate, ESTIMATE_QOS),
         ]
         if self.core.config.setpoint.policy == "oracle":
             # Only the oracle reads the truth; the other policies skip 1 kHz of messages they would drop.
@@ -125,115 +176,259 @@ class ControllerNode(Node):
         self.waiter = SubscriptionWaiter(self, subs)
         self.get_logger().info(
             f"controller: policy {self.core.config.setpoint.policy}, "
-            f"{'lockstep' if self._lockstep else 'no waiting'}, estimator tick every {self._decimation} steps"
+            f"{'lockstep' if self._lockstep else 'no waiting'}, estimator tick every {self._decimation} steps,"
+            f" {self._step_clock.rate_hz:g} Hz"
         )
 
     # -- parameters ------------------------------------------------------------------------------------------
 
     def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
+        names = [p.name for p in params]
         for param in params:
             if param.name in PARAMETERS:
                 values[param.name] = param.value
-            elif param.name in ("decimation", "lockstep", "input_wait", "aircraft_file", "use_sim_time"):
-                return SetParametersResult(successful=False, reason=f"{param.name} is read at startup only")
         if (values["policy"] == "oracle") != (self.core.config.setpoint.policy == "oracle"):
+            self.guard.reject("parameter", "policy", values["policy"], "oracle can only be chosen at startup")
             return SetParametersResult(successful=False, reason="policy oracle can only be chosen at startup")
         try:
             config = config_from_parameters(values)
         except (ValueError, TypeError) as exc:
-            self.get_logger().warning(f"rejected parameter update {[p.name for p in params]}: {exc}")
+            changed = {p.name: p.value for p in params if p.name in PARAMETERS}
+            value = next(iter(changed.values())) if len(changed) == 1 else changed
+            self.guard.reject("parameter", ",".join(names), value, str(exc))
             return SetParametersResult(successful=False, reason=str(exc))
-        self.core.reconfigure(config)
+        self.core.config = config
+        self.core.policy.params = config.setpoint
         return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------------------------
 
-    def _step_for(self, step: int, stamp) -> _Pending:
+    def _accept(self, topic: str, msg) -> tuple[_Pending | None, bool]:
+        """The pending step a measurement message belongs to and whether its values may be used.
+
+        A stamp that does not match the step rejects the message; if it is the step being
+        assembled (or the next one), that part counts as arrived but unusable, so nothing
+        waits for it. An out-of-sequence step (duplicate, out of order, late) is dropped.
+        """
+        k = msg.step
+        stamp = msg.header.stamp
+        why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        if why is not None:
+            self.guard.reject(topic, "header.stamp", stamp_seconds(stamp), why, k)
+            pending = self._pending
+            if pending is not None and pending.step == k:
+                return pending, False
+            if pending is None and k == self._answered + 1 and k > self._last_step[topic]:
+                self._last_step[topic] = k
+                return self._step_for(k, self._step_clock.time(k)), False
+            return None, False
+        why = step_problem(k, self._last_step[topic], self._answered)
+        if why is None and self._pending is not None and k < self._pending.step:
+            why = f"late: step {self._pending.step} already under way"
+        if why is not None:
+            self.guard.reject(topic, "step", k, why, k)
+            return None, False
+        self._last_step[topic] = k
+        return self._step_for(k, stamp_seconds(stamp)), True
+
+    def _step_for(self, step: int, stamp_time: float) -> _Pending:
         pending = self._pending
         if pending is not None and pending.step != step:
-            if step < pending.step:
-                return _Pending(step, math.nan, 0.0)  # an old step: assembled and dropped
             self._answer()  # a newer step started: answer the old one with what it has
             pending = None
         if pending is None:
-            wait = self._input_wait if self._lockstep else 0.0
-            pending = self._pending = _Pending(step, _stamp_seconds(stamp), time.monotonic() + wait)
+            pending = self._pending = _Pending(step, stamp_time, time.monotonic())
         return pending
 
     def _on_speed(self, msg: GroundSpeed) -> None:
-        pending = self._step_for(msg.step, msg.header.stamp)
-        pending.speed, pending.have_speed = msg.speed, True
+        pending, usable = self._accept(SPEED, msg)
+        if pending is None:
+            return
+        speed = math.nan
+        if usable:
+            speed = msg.speed
+            why = self._limits.speed(speed)
+            if why is not None:
+                self.guard.reject(SPEED, "speed", speed, why, msg.step)
+                speed = math.nan
+        pending.speed, pending.have_speed = speed, True
 
     def _on_wheels(self, msg: WheelStates) -> None:
-        pending = self._step_for(msg.step, msg.header.stamp)
-        pending.rates = (float(msg.angular_rate[0]), float(msg.angular_rate[1]))
-        pending.torques = (float(msg.brake_torque[0]), float(msg.brake_torque[1]))
+        pending, usable = self._accept(WHEELS, msg)
+        if pending is None:
+            return
+        rates, torques = [math.nan, math.nan], [math.nan, math.nan]
+        if usable:
+            limits = self._limits
+            for i in (0, 1):
+                w, tq = float(msg.angular_rate[i]), float(msg.brake_torque[i])
+                if (why := limits.wheel_rate(w)) is not None:
+                    self.guard.reject(WHEELS, f"angular_rate[{i}]", w, why, msg.step)
+                    w = math.nan
+                if (why := limits.torque(tq)) is not None:
+                    self.guard.reject(WHEELS, f"brake_torque[{i}]", tq, why, msg.step)
+                    tq = math.nan
+                rates[i], torques[i] = w, tq
+        pending.rates, pending.torques = (rates[0], rates[1]), (torques[0], torques[1])
         pending.have_wheels = True
 
     def _on_estimate(self, msg: FrictionEstimate) -> None:
-        est = SlipEstimate(
-            step=msg.step,
-            time=_stamp_seconds(msg.header.stamp),
-            wheel=msg.wheel,
-            optimal_slip=msg.optimal_slip,
-            sigma=msg.sigma,
-            normalized_sigma=msg.normalized_sigma,
-            status=msg.status,
-        )
+        wheel, k, status = msg.wheel, msg.step, msg.status
+        guard = self.guard
+        if wheel not in (0, 1):
+            guard.reject(ESTIMATES, "wheel", wheel, "not 0 (left) or 1 (right)", k)
+            return
+        newest_measured = max(self._last_step.values())
+        if k > newest_measured + self._decimation:
+            guard.reject(ESTIMATES, "step", k, f"ahead of the newest measurement (step {newest_measured})", k)
+            return
+        if (why := step_problem(k, self._newest_tick[wheel])) is not None:
+            guard.reject(ESTIMATES, "step", k, f"wheel {wheel}: {why}", k)
+            return
+        stamp = stamp_seconds(msg.header.stamp)
+        tick_time = self._step_clock.time(k)
+        problem = None
+        if status > STATUS_MAX:
+            problem = ("status", status, "not a FrictionEstimate STATUS_* value")
+        elif stamp > tick_time + STAMP_SLACK_S:
+            problem = ("header.stamp", stamp, f"{stamp - tick_time:.6g} s after its tick {k}: in the future")
+        elif status in USABLE_STATUSES:
+            max_age = self.core.config.setpoint.max_estimate_age
+            if stamp < tick_time - max_age:
+                problem = ("header.stamp", stamp, f"{tick_time - stamp:.6g} s before its tick {k}: stale")
+            elif stamp < self._newest_stamp[wheel] - STAMP_SLACK_S:
+                problem = ("header.stamp", stamp, f"jumps back from {self._newest_stamp[wheel]:.6g} s")
+            elif not 0.0 < msg.optimal_slip < 1.0:
+                problem = ("optimal_slip", msg.optimal_slip, "not a finite slip in (0, 1)")
+            elif not 0.0 <= msg.sigma <= 1.0:
+                problem = ("sigma", msg.sigma, "not a finite slip deviation in [0, 1]")
+            elif not 0.0 <= msg.normalized_sigma < math.inf:
+                problem = ("normalized_sigma", msg.normalized_sigma, "not a finite number >= 0")
+        if problem is not None:
+            guard.reject(ESTIMATES, problem[0], problem[1], f"wheel {wheel}: {problem[2]}", k)
+            est = SlipEstimate(k, tick_time, wheel, math.nan, math.nan, math.nan, STATUS_INVALID)
+        else:
+            est = SlipEstimate(k, stamp, wheel, msg.optimal_slip, msg.sigma, msg.normalized_sigma, status)
+            self._newest_stamp[wheel] = max(self._newest_stamp[wheel], stamp)
         self._estimates.append(est)
-        if msg.wheel in (0, 1):
-            self._newest_tick[msg.wheel] = max(self._newest_tick[msg.wheel], msg.step)
+        self._newest_tick[wheel] = k
 
     def _on_truth(self, msg: GroundTruth) -> None:
         self._truth[msg.step] = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
 
     # -- the step --------------------------------------------------------------------------------------------
 
-    def _ready(self, pending: _Pending) -> bool:
-        if not (pending.have_speed and pending.have_wheels):
-            return False
+    def _have_estimates(self, pending: _Pending) -> bool:
+        tick = pending.step - pending.step % self._decimation
+        return min(self._newest_tick) >= tick
+
+    def _missing(self, pending: _Pending) -> list[str]:
+        """The inputs of the pending step that have not arrived."""
+        missing = []
+        if not pending.have_speed:
+            missing.append(SPEED)
+        if not pending.have_wheels:
+            missing.append(WHEELS)
         policy = self.core.config.setpoint.policy
-        if policy in ESTIMATED_POLICIES:
-            tick = pending.step - pending.step % self._decimation
-            return min(self._newest_tick) >= tick
-        if policy == "oracle":
-            return pending.step in self._truth
-        return True
+        if self._lockstep and policy in ESTIMATED_POLICIES and not self._have_estimates(pending):
+            missing.append(ESTIMATES)
+        if policy == "oracle" and pending.step not in self._truth:
+            missing.append("/ground_truth")
+        return missing
+
+    def _deadline(self, pending: _Pending, missing: list[str]) -> float:
+        """Full wait while a missing input is expected in time, the short one when all of them are lost or late."""
+        expected = any(self._timely.get(topic, True) for topic in missing)
+        return pending.created + (self._input_wait if expected else self._lost_wait)
+
+    def _update_timeliness(self, step: int, missing: list[str]) -> None:
+        """An input missing at an answer is lost or late; it is in time again after ``IN_TIME_AGAIN`` in-time answers.
+
+        Estimates count at tick steps only (a late estimate is there by the next step anyway).
+        """
+        tick = step % self._decimation == 0
+        for topic, timely in self._timely.items():
+            if topic == ESTIMATES and not (tick and self._lockstep):
+                continue
+            if topic in missing:
+                self._in_time[topic] = 0
+                if timely:
+                    self._timely[topic] = False
+                    self.timeouts[topic] += 1
+                    self.get_logger().warning(
+                        f"step {step}: no {topic} in time; answering without it and waiting at most"
+                        f" {self._lost_wait:g} s for it until it comes in time again",
+                        throttle_duration_sec=WARN_PERIOD_S,
+                    )
+            elif not timely:
+                self._in_time[topic] += 1
+                if self._in_time[topic] >= IN_TIME_AGAIN:
+                    self._timely[topic] = True
+                    self.get_logger().info(f"step {step}: {topic} in time again", throttle_duration_sec=WARN_PERIOD_S)
 
     def _answer(self) -> None:
         pending, self._pending = self._pending, None
         if pending is None:
             return
-        measurement = Measurement(pending.step, pending.time, pending.speed, pending.rates, pending.torques)
-        truth = self._truth.pop(pending.step, None)
-        for old in [k for k in self._truth if k < pending.step]:
+        k = pending.step
+        self._answered = k
+        missing = self._missing(pending)
+        if missing or not all(self._timely.values()):
+            self._update_timeliness(k, missing)
+        measurement = Measurement(k, pending.time, pending.speed, pending.rates, pending.torques)
+        truth = self._truth.pop(k, None)
+        for old in [s for s in self._truth if s < k]:
             del self._truth[old]
         out = self.core.command(measurement, self._estimates, truth)
         self._estimates.clear()
         msg = self._msg
         msg.header.stamp.sec = int(pending.time)
         msg.header.stamp.nanosec = int(round((pending.time - int(pending.time)) * 1e9)) % 1_000_000_000
-        msg.step = pending.step
+        msg.step = k
         msg.torque[0], msg.torque[1] = out.torque
         msg.pilot_demand = float(out.pilot_demand)
         msg.slip_setpoint[0], msg.slip_setpoint[1] = out.slip_setpoint
         msg.mode = list(out.mode)
-        msg.status = out.status
+        msg.status = self._status(k, out.status)
         self._pub.publish(msg)
+        guard = self.guard
+        if k % DIAGNOSTICS_EVERY == 0 or (
+            guard.total != self._diag_total and k - self._diag_step >= DIAGNOSTICS_MIN_GAP
+        ):
+            self._publish_diagnostics(k)
+
+    def _status(self, step: int, core_status: str) -> str:
+        """The core's reasons, plus a recent input rejection and the inputs not waited for."""
+        notes = []
+        guard = self.guard
+        recent = self.core.config.setpoint.max_estimate_age * self._step_clock.rate_hz
+        if guard.last_step >= 0 and step - guard.last_step <= recent:
+            notes.append(f"input rejected at step {guard.last_step}: {guard.last}")
+        late = [topic for topic, timely in self._timely.items() if not timely]
+        if late:
+            notes.append(f"not waiting for {', '.join(late)} (missing or late)")
+        return core_status if not notes else core_status + "; " + "; ".join(notes)
+
+    def _publish_diagnostics(self, step: int) -> None:
+        self._diag_step, self._diag_total = step, self.guard.total
+        extra = {"answered_step": step}
+        extra.update({f"timeouts {topic}": n for topic, n in self.timeouts.items()})
+        extra.update({f"in_time {topic}": timely for topic, timely in self._timely.items()})
+        self._pub_diag.publish(self.guard.diagnostics(self._step_clock.stamp_ns(step), extra))
 
     def wait_for_inputs(self, executor: SingleThreadedExecutor) -> None:
         """Create /brake_command only once every input this policy needs has a matched publisher.
 
         The simulator starts the roll when it sees a publisher on /brake_command, so this
         makes "the controller is there" mean "the controller hears its inputs": no message of
-        step 0 is lost to discovery. Bounded by ``input_wait`` x 20 wall seconds; after that
-        the node starts anyway and what is missing ages into fallback or release.
+        step 0 is lost to discovery. Bounded by 20 x max(``input_wait``, 0.5) wall seconds;
+        after that the node starts anyway and what is missing ages into fallback or release.
         """
         policy = self.core.config.setpoint.policy
         needed = self._subs[:2] + ([self._subs[2]] if policy in ESTIMATED_POLICIES else [])
         needed += [self._subs[3]] if policy == "oracle" else []
-        deadline = time.monotonic() + 20 * max(self._input_wait, 0.1)
+        deadline = time.monotonic() + 20 * max(self._input_wait, 0.5)
         while rclpy.ok() and any(sub.get_publisher_count() == 0 for sub in needed):
             if time.monotonic() > deadline:
                 missing = [sub.topic_name for sub in needed if sub.get_publisher_count() == 0]
@@ -250,13 +445,17 @@ class ControllerNode(Node):
         turns = 0
         while rclpy.ok():
             pending = self._pending
-            timeout = (
-                IDLE_WAIT_S if pending is None else max(0.0, min(IDLE_WAIT_S, pending.deadline - time.monotonic()))
-            )
+            if pending is None:
+                timeout = IDLE_WAIT_S
+            else:
+                deadline = self._deadline(pending, self._missing(pending))
+                timeout = max(0.0, min(IDLE_WAIT_S, deadline - time.monotonic()))
             self.waiter.spin_once(timeout)
             pending = self._pending
-            if pending is not None and (self._ready(pending) or time.monotonic() >= pending.deadline):
-                self._answer()
+            if pending is not None:
+                missing = self._missing(pending)
+                if not missing or time.monotonic() >= self._deadline(pending, missing):
+                    self._answer()
             turns += 1
             if turns % SERVICE_EVERY == 0 or pending is None:
                 executor.spin_once(timeout_sec=0.0)

@@ -7,21 +7,31 @@ pipeline's ticks (every ``decimation`` plant steps, i.e. at plant rate / decimat
 time).
 
 A missing, corrupt or incompatible model file stops the node at startup with an error naming
-the path and the problem (exit status 2). Out-of-range parameters are rejected with the reason.
-Bad measurements (NaN, inf, negative or low speed) never reach the network: the pipeline drops
-them and counts them, and the count is published in ``FrictionEstimate.rejected``.
+the path and the problem (exit status 2). Out-of-range parameters are rejected with the reason;
+every parameter is read at startup only, so a runtime update is refused (logged and counted).
+
+Every measurement is checked first (:mod:`ebrake_sim.input_guard`): a stamp that does not match
+its step (``rate_hz``: stale, in the future, jumping back), a duplicate or out-of-order step, or
+a value outside ``limits.*`` (NaN, inf, negative, absurd) is rejected with a log line naming
+topic, field and value and a counter on ``/diagnostics``; a rejected value enters the pipeline
+as missing (NaN), which drops that wheel's pair. A step whose other measurement never comes
+(sensor loss) is still fed, with the missing part as NaN, once the topics have moved past it,
+so the ticks go on (late) and the estimates turn STALE instead of stopping. Pairs the pipeline itself
+rejects (low speed, locked wheel, ...) are counted in ``FrictionEstimate.rejected``.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
 
 import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_share_directory
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -31,7 +41,18 @@ from ebrake_estimator.estimate import SlipEstimate
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.input_guard import (
+    DIAGNOSTICS_TOPIC,
+    InputGuard,
+    StepClock,
+    declare_limits,
+    guard_parameters,
+    rate_descriptor,
+    stamp_seconds,
+    step_problem,
+)
 from ebrake_sim.sensors import Measurement
+from ebrake_sim.wait_set import SubscriptionWaiter
 
 KINDS = ("mlp", "baseline")
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -39,6 +60,18 @@ ESTIMATE_QOS = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
 """Estimates are latched: a subscription matched a moment after a tick still gets it."""
+SPEED, WHEELS = "/ground_speed", "/wheel_states"
+MOVED_ON_STEPS = 10
+"""A step still missing a measurement when a topic is this many steps further is fed with the part as NaN."""
+MAX_OPEN_STEPS = 200
+"""Steps kept waiting for their second measurement; beyond, the oldest is fed with the missing part as NaN."""
+DIAGNOSTICS_EVERY = 100
+"""Fed steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
+DIAGNOSTICS_MIN_GAP = 10
+SERVICE_EVERY = 200
+"""Loop turns between two executor turns (parameter services, graph events)."""
+IDLE_WAIT_S = 0.05
+"""Longest wait per loop turn, wall s (bounds the reaction to SIGINT)."""
 
 
 def _float_param(description: str, low: float, high: float) -> ParameterDescriptor:
@@ -79,6 +112,10 @@ class EstimatorNode(Node):
         aircraft_file = p(
             "aircraft_file", "", ParameterDescriptor(description="aircraft YAML for the load model; empty: P180")
         ).value
+        self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
+        self._limits = declare_limits(self)
+        self.guard = InputGuard(self.get_logger(), "estimator: inputs")
+        guard_parameters(self, self.guard, lambda name: True)
         if kind not in KINDS:
             raise ValueError(f"parameter kind must be one of {KINDS}, got {kind!r}")
         settings = EstimatorSettings(
@@ -94,45 +131,132 @@ class EstimatorNode(Node):
         # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.
         predictor.predict(np.full(2 * window, 0.05))
         self.pipeline.reset(seed)
-        self._speed: GroundSpeed | None = None
-        self._wheels: WheelStates | None = None
+        # Open steps: step -> [speed, (rates, torques), time]; a part is None until its message came.
+        self._open: dict[int, list] = {}
+        self._last = {SPEED: -1, WHEELS: -1}
+        self._fed = 0
+        self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
+        self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._out = [FrictionEstimate(), FrictionEstimate()]
         for i, msg in enumerate(self._out):
             msg.wheel = i
             msg.window_size = window
             msg.samples = samples
         self._pub = self.create_publisher(FrictionEstimate, "/friction_estimate", ESTIMATE_QOS)
-        self.create_subscription(GroundSpeed, "/ground_speed", self._on_speed, QOS)
-        self.create_subscription(WheelStates, "/wheel_states", self._on_wheels, QOS)
+        subs = [
+            self.create_subscription(GroundSpeed, SPEED, self._on_speed, QOS),
+            self.create_subscription(WheelStates, WHEELS, self._on_wheels, QOS),
+        ]
+        # The measurements are waited on directly (an executor turn per message costs ~0.2 ms, see
+        # ebrake_sim.wait_set); the executor gets a turn now and then for parameter services.
+        self._waiter = SubscriptionWaiter(self, subs)
         self.get_logger().info(
             f"estimator {kind}: S={samples}, n={window}, every {decimation} steps, model "
             f"{path if kind == 'mlp' else '(baseline, no uncertainty: sigma = 0)'}"
         )
 
+    def _accept(self, topic: str, msg) -> tuple[list | None, bool]:
+        """The open step a message fills and whether its values may be used (None: dropped, out of sequence).
+
+        A message whose stamp does not match its step is rejected; it still fills its part (as NaN)
+        when its step is plausible (already open, or the topic's next), so the step can be fed.
+        """
+        k = msg.step
+        stamp = msg.header.stamp
+        why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        if why is not None:
+            self.guard.reject(topic, "header.stamp", stamp_seconds(stamp), why, k)
+            if k in self._open or k == self._last[topic] + 1:
+                return self._open.setdefault(k, [None, None, self._step_clock.time(k)]), False
+            return None, False
+        if (why := step_problem(k, self._last[topic])) is not None:
+            self.guard.reject(topic, "step", k, why, k)
+            return None, False
+        self._last[topic] = k
+        part = self._open.get(k)
+        if part is None:
+            part = self._open[k] = [None, None, stamp_seconds(stamp)]
+        return part, True
+
     def _on_speed(self, msg: GroundSpeed) -> None:
-        self._speed = msg
-        self._pair()
+        part, usable = self._accept(SPEED, msg)
+        if part is None:
+            return
+        speed = math.nan
+        if usable:
+            speed = msg.speed
+            if (why := self._limits.speed(speed)) is not None:
+                self.guard.reject(SPEED, "speed", speed, why, msg.step)
+                speed = math.nan
+        part[0] = speed
 
     def _on_wheels(self, msg: WheelStates) -> None:
-        self._wheels = msg
-        self._pair()
-
-    def _pair(self) -> None:
-        """Feed the pipeline once both measurements of the same step are in (they arrive in either order)."""
-        speed, wheels = self._speed, self._wheels
-        if speed is None or wheels is None or speed.step != wheels.step:
+        part, usable = self._accept(WHEELS, msg)
+        if part is None:
             return
-        self._speed = self._wheels = None
-        stamp = wheels.header.stamp
-        measurement = Measurement(
-            step=wheels.step,
-            time=stamp.sec + 1e-9 * stamp.nanosec,
-            speed=speed.speed,
-            wheel_rates=(float(wheels.angular_rate[0]), float(wheels.angular_rate[1])),
-            torques=(float(wheels.brake_torque[0]), float(wheels.brake_torque[1])),
-        )
-        for estimate in self.pipeline.update(measurement):
-            self._publish(estimate)
+        rates, torques = [math.nan, math.nan], [math.nan, math.nan]
+        if usable:
+            limits = self._limits
+            for i in (0, 1):
+                w, tq = float(msg.angular_rate[i]), float(msg.brake_torque[i])
+                if (why := limits.wheel_rate(w)) is not None:
+                    self.guard.reject(WHEELS, f"angular_rate[{i}]", w, why, msg.step)
+                    w = math.nan
+                if (why := limits.torque(tq)) is not None:
+                    self.guard.reject(WHEELS, f"brake_torque[{i}]", tq, why, msg.step)
+                    tq = math.nan
+                rates[i], torques[i] = w, tq
+        part[1] = ((rates[0], rates[1]), (torques[0], torques[1]))
+
+    def _feed(self) -> None:
+        """Feed the open steps in order: complete ones, and those whose missing part can no longer come.
+
+        Called after each batch of messages (the waiter hands them over topic by topic). Each
+        topic delivers in order, so a part is lost once its own topic delivered a later step; a
+        step ``MOVED_ON_STEPS`` behind the newest message is fed anyway (the simulator moved on).
+        """
+        open_steps = self._open
+        while open_steps:
+            k = min(open_steps)
+            speed, wheels, stamp = open_steps[k]
+            if speed is None or wheels is None:
+                last_speed, last_wheels = self._last[SPEED], self._last[WHEELS]
+                lost = (speed is not None or last_speed > k) and (wheels is not None or last_wheels > k)
+                moved_on = max(last_speed, last_wheels) >= k + MOVED_ON_STEPS
+                if not (lost or moved_on or len(open_steps) > MAX_OPEN_STEPS):
+                    return
+            del open_steps[k]
+            rates, torques = wheels if wheels is not None else ((math.nan, math.nan), (math.nan, math.nan))
+            measurement = Measurement(
+                step=k,
+                time=stamp,
+                speed=math.nan if speed is None else speed,
+                wheel_rates=rates,
+                torques=torques,
+            )
+            for estimate in self.pipeline.update(measurement):
+                self._publish(estimate)
+            self._fed += 1
+            guard = self.guard
+            if k % DIAGNOSTICS_EVERY == 0 or (
+                guard.total != self._diag_total and k - self._diag_step >= DIAGNOSTICS_MIN_GAP
+            ):
+                self._diag_step, self._diag_total = k, guard.total
+                extra = {"fed_step": k, "steps_fed": self._fed}
+                self._pub_diag.publish(guard.diagnostics(self._step_clock.stamp_ns(k), extra))
+
+    def spin_roll(self) -> None:
+        """The node's loop: take the measurements as they come; serve parameters between them."""
+        executor = SingleThreadedExecutor()
+        executor.add_node(self)
+        turns = 0
+        while rclpy.ok():
+            taken = self._waiter.spin_once(IDLE_WAIT_S)
+            if taken:
+                self._feed()
+            turns += 1
+            if turns % SERVICE_EVERY == 0 or not taken:
+                executor.spin_once(timeout_sec=0.0)
 
     def _publish(self, est: SlipEstimate) -> None:
         msg = self._out[est.wheel]
@@ -157,7 +281,7 @@ def main(args: list[str] | None = None) -> None:
     node = None
     try:
         node = EstimatorNode()
-        rclpy.spin(node)
+        node.spin_roll()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ArtifactError, ValueError, FileNotFoundError) as exc:

@@ -4,11 +4,14 @@ Lockstep mode (deterministic): at step k the node publishes /clock (t_k), /groun
 /wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits up to
 ``lockstep_timeout`` wall seconds for a /brake_command with ``step == k``, applies it and
 integrates to k + 1. A command that does not come in time is replaced by the last valid
-one (counted in ``SimStatus.missed_steps``); one with NaN, inf or a negative torque is
-rejected, the last valid command answers the step (``rejected_commands``); a command
-for another step is stale and ignored. Before step 0 the node waits up to
-``start_timeout`` for a publisher on /brake_command and ``min_subscribers`` subscribers
-on /wheel_states and /ground_speed, so nothing of step 0 is lost to discovery.
+one (counted in ``SimStatus.missed_steps``); one with a torque that is NaN, inf, negative or
+above the actuator's ``max_torque`` is rejected, with a log line naming the topic, the field and
+the value, and the last valid command answers the step (``rejected_commands``); a command
+for another step is stale and ignored (counted on ``/diagnostics``). Every parameter is read at
+startup only: a runtime update is refused, logged and counted (:mod:`ebrake_sim.input_guard`).
+Before step 0 the node waits up to ``start_timeout`` for a publisher on /brake_command and
+``min_subscribers`` subscribers on /wheel_states and /ground_speed, so nothing of step 0 is lost
+to discovery.
 
 Wall-clock mode (real time): step k is published at wall time t0 + k dt, the newest
 command received for a step <= k is applied, and a step whose work ends after its
@@ -30,6 +33,7 @@ from pathlib import Path
 
 import rclpy
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
@@ -42,12 +46,14 @@ from rosgraph_msgs.msg import Clock
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.input_guard import DIAGNOSTICS_TOPIC, InputGuard, guard_parameters
 from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
 from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.sensors import load_sensors
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
+COMMAND_TOPIC = "/brake_command"
 QOS_DEPTH = 1000
 """History of every topic: lockstep needs one message per step in flight, the margin covers bursts."""
 WARN_PERIOD_S = 1.0
@@ -139,6 +145,9 @@ class SimNode(Node):
             touchdown_speed=p["touchdown_speed"] or None,
         )
         self.plant = Plant(p["scenario"], load_aircraft(aircraft_file), config)
+        self._max_torque = config.actuator.max_torque
+        self.guard = InputGuard(self.get_logger(), "sim: inputs")
+        guard_parameters(self, self.guard, lambda name: True)
         self.plant.reset(p["seed"])
         self._step_ns = 1e9 / config.rate_hz
 
@@ -153,7 +162,8 @@ class SimNode(Node):
         self._pub_wheels = self.create_publisher(WheelStates, "/wheel_states", qos)
         self._pub_truth = self.create_publisher(GroundTruth, "/ground_truth", qos)
         self._pub_status = self.create_publisher(SimStatus, "/sim_status", qos)
-        self._sub_command = self.create_subscription(BrakeCommand, "/brake_command", self._on_command, qos)
+        self._sub_command = self.create_subscription(BrakeCommand, COMMAND_TOPIC, self._on_command, qos)
+        self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
 
         # Messages are built once and refilled every step: no message is allocated on the hot path.
         self._msg_clock = Clock()
@@ -186,22 +196,25 @@ class SimNode(Node):
         fresh = step == k if self._mode == "lockstep" else self._newest_step < step <= k
         if not fresh:
             self.stale_commands += 1
-            self.get_logger().warning(
-                f"ignoring stale brake command for step {step} at step {k} ({self.stale_commands} so far)",
-                throttle_duration_sec=WARN_PERIOD_S,
-            )
+            self.guard.reject(COMMAND_TOPIC, "step", step, f"stale: the plant is at step {k}, command ignored", k)
             return
         self._newest_step = step
         self._answered = True
-        try:
-            self._valid_command = self.plant.check_command((msg.torque[0], msg.torque[1]))
-        except ValueError as exc:
-            self.rejected_commands += 1
-            self.get_logger().warning(
-                f"step {step}: rejected brake command, holding the last valid one"
-                f" {self._valid_command} ({self.rejected_commands} rejected so far): {exc}",
-                throttle_duration_sec=WARN_PERIOD_S,
-            )
+        torque = msg.torque
+        for i in (0, 1):
+            value = float(torque[i])
+            if not 0.0 <= value <= self._max_torque:  # also False for NaN
+                self.rejected_commands += 1
+                why = "not a finite number" if not math.isfinite(value) else f"outside [0, {self._max_torque:g}] N m"
+                self.guard.reject(
+                    COMMAND_TOPIC,
+                    f"torque[{i}]",
+                    value,
+                    f"{why}; holding the last valid command {self._valid_command}",
+                    step,
+                )
+                return
+        self._valid_command = (float(torque[0]), float(torque[1]))
 
     def _wait_commands(self, timeout: float) -> None:
         """Block up to ``timeout`` wall seconds for /brake_command messages, then handle them.
@@ -274,6 +287,9 @@ class SimNode(Node):
         status.deadline_misses = self.deadline_misses
         status.reason = self.plant.reason
         self._pub_status.publish(status)
+        extra = {"missed_steps": self.missed_steps, "stale_commands": self.stale_commands}
+        extra["deadline_misses"] = self.deadline_misses
+        self._pub_diag.publish(self.guard.diagnostics(ns, extra))
 
     def _wait_for_graph(self) -> bool:
         """Wait (bounded) for the controller and the listeners; True once they are there."""

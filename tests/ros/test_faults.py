@@ -1,0 +1,233 @@
+"""Fault injection into the real graph (separate processes over DDS): the brake graph degrades safely.
+
+Each scenario of ``ebrake_tools.faults`` runs one short landing (Dry, mlp, seed 0) with its faults
+and is shared by the tests that check one requirement each against its measured figures:
+
+- the torque command is never NaN, never negative, never above min(pilot demand, actuator max);
+- a stale or invalid estimate puts the wheel on the fallback set point within 50 ms of sim time,
+  with the reason in the status, and the controller recovers by itself;
+- loss of wheel-rate or speed data releases anti-skid to the pilot's demand, and says so;
+- every bad value is rejected with a log line naming topic, field and value, and a counter;
+- the orchestrator names a node that failed and leaves no process behind.
+
+Figures (times, counts, torque errors) are what ``scripts/run_faults.py`` prints into
+docs/faults.md; wall-clock timings are never asserted.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from ebrake_tools import faults
+from ebrake_tools.faults import (
+    BAD_PARAMETERS,
+    FALLBACK_TICKS,
+    MODE_REGULATING,
+    ScenarioResult,
+    log_lines,
+)
+
+MEASUREMENT_TIMEOUT_MS = 20.0  # controller.yaml measurement_timeout
+FALLBACK_LIMIT_MS = 50.0  # issue 6: fallback within 50 ms of sim time
+MAX_MISSED_AT_KILL = 3
+
+
+def _run(tmp_path_factory, name: str) -> ScenarioResult:
+    out = tmp_path_factory.mktemp(name)
+    return faults.SCENARIOS[name](out)
+
+
+@pytest.fixture(scope="module")
+def restart(tmp_path_factory) -> ScenarioResult:
+    return _run(tmp_path_factory, "estimator_restart")
+
+
+@pytest.fixture(scope="module")
+def measurements(tmp_path_factory) -> ScenarioResult:
+    return _run(tmp_path_factory, "measurements")
+
+
+@pytest.fixture(scope="module")
+def estimates(tmp_path_factory) -> ScenarioResult:
+    return _run(tmp_path_factory, "estimates")
+
+
+@pytest.fixture(scope="module")
+def delay(tmp_path_factory) -> ScenarioResult:
+    return _run(tmp_path_factory, "delay_and_recorder")
+
+
+def _assert_bounded(figures: dict) -> None:
+    bounds = figures["bounds"]
+    assert bounds["answered"] > 0
+    assert bounds["nan_commands"] == 0, bounds
+    assert bounds["below_zero"] == 0.0, bounds
+    assert bounds["above_cap"] == 0.0, bounds  # never above min(pilot demand, actuator max_torque)
+    assert bounds["applied_above_max"] == 0.0, bounds
+
+
+# -- 1. the estimator process is killed mid-roll, then restarted ------------------------------------------
+
+
+def test_killed_estimator_falls_back_within_50_ms_and_the_roll_goes_on(restart):
+    f = restart.figures
+    assert f["time_to_fallback_ms"] is not None and f["time_to_fallback_ms"] <= FALLBACK_LIMIT_MS, f
+    assert "fallback" in f["status_at_fallback"] and "stale" in f["status_at_fallback"], f
+    assert f["outage_not_fallback"] == 0, f"a step of the outage left the fallback set point: {f}"
+    # The controller waited one estimator tick out in full, then stopped waiting: the roll went on at speed.
+    assert f["estimate_timeouts"] == 1, f
+    # The simulator may miss a step or so while DDS still delivers to the killed reader (a publish stalled
+    # about 1.7 s once, here); the held command is the last valid one, bounded like every other.
+    assert f["missed_steps"] <= MAX_MISSED_AT_KILL, f
+    assert f["killed_exit_code"] == -9, f
+    assert all(code == 0 for code in f["exit_codes"].values()), f
+    _assert_bounded(f)
+
+
+def test_restarted_estimator_brings_regulation_back_by_itself(restart):
+    f = restart.figures
+    assert f["first_tick_after_restart"] is not None, f"no estimate after the restart: {f}"
+    assert f["recovery_ms_after_first_new_estimate"] is not None, f"never regulating again after the restart: {f}"
+    assert f["restarted_exit_code"] == 0, f
+
+
+# -- 2-4. sensor topics: loss, late, duplicate, out of order, bad values, bad stamps --------------------
+
+
+@pytest.mark.parametrize("loss", ["wheel loss", "speed loss"])
+def test_sensor_loss_releases_to_pilot_demand_and_recovers(measurements, loss):
+    f = measurements.figures[loss]
+    assert f["time_to_release_ms"] is not None and f["time_to_release_ms"] <= f["release_bound_ms"], f
+    assert f["worst_gap_to_pilot_demand_Nm"] == 0.0, "released torque is not the pilot's demand"
+    assert "released to pilot demand" in f["status_at_release"]
+    assert f["recovery_ms_after_data_returns"] is not None and f["recovery_ms_after_data_returns"] <= 1.0, f
+
+
+def test_late_reordered_and_duplicate_messages_are_rejected_without_release(measurements):
+    f = measurements.figures
+    injected = f["injected"]
+    controller = f["rejected"]["controller"]
+    # Every duplicate, replayed, late or swapped message is rejected, by step, with a counter. Late
+    # arrivals can also be the machine's doing while an input is not waited for: at least the injected.
+    assert controller["/wheel_states step (duplicate)"] == injected["wheel duplicate"], controller
+    assert controller["/ground_speed step (duplicate)"] == injected["speed duplicate"], controller
+    wheel = injected["wheel duplicate"] + injected["wheel out of order"] + injected["wheel late"]
+    speed = injected["speed duplicate"] + injected["speed reordered"]
+    assert controller["/wheel_states step"] >= wheel, controller
+    assert controller["/ground_speed step"] >= speed, controller
+    # Duplicates and old replays change nothing: the graph still computes the fault-free loop.
+    assert f["benign_worst_torque_error_Nm"] < 1e-6
+    # Late data is missing data: the wheel holds its command (shorter than the 20 ms timeout), no release.
+    for held in f["held"].values():
+        assert held["released_steps"] == 0 and held["holding_steps"] > 0, held
+    _assert_bounded(f)
+
+
+def test_bad_sensor_values_and_stamps_are_rejected_logged_and_counted(measurements):
+    f = measurements.figures
+    rejected = f["rejected"]
+    expected = {
+        "/wheel_states angular_rate[0]": 4,  # nan, inf, -50, 1e300
+        "/wheel_states brake_torque[1]": 3,  # nan, -1e4, 1e300
+        "/ground_speed speed": 4,  # nan, -inf, -10, 1e300
+        "/wheel_states header.stamp": 3,  # +1 s, -0.5 s, jumps back 5 ms
+        "/ground_speed header.stamp": 2,  # +1e6 s, a step 1e9 ahead of its stamp
+    }
+    for node in ("controller", "estimator"):
+        for key, n in expected.items():
+            assert rejected[node][key] == n, (node, key, rejected[node])
+    # One step of bad data holds that wheel's command and is noted in the status; nothing is released.
+    values = f["value_faults"]
+    assert values["released_steps"] == 0
+    assert values["holding_steps"] == values["steps"] == values["noted_in_status"]
+    out = measurements.run.bag.parent
+    logged = [
+        "/wheel_states angular_rate[0] = nan",
+        "/wheel_states angular_rate[0] = inf",
+        "/wheel_states angular_rate[0] = -50.0",
+        "/wheel_states angular_rate[0] = 1e+300",
+        "/wheel_states brake_torque[1] = -10000.0",
+        "/ground_speed speed = nan",
+        "/ground_speed speed = -inf",
+    ]
+    for node in ("controller", "estimator"):
+        for text in logged:
+            assert log_lines(out, node, f"rejected {text}"), (node, text)
+    assert log_lines(out, "controller", "rejected /wheel_states header.stamp")
+
+
+# -- 3-5. estimates, commands, parameters ----------------------------------------------------------------
+
+
+def test_invalid_or_badly_stamped_estimate_falls_back_at_once_and_recovers(estimates):
+    f = estimates.figures
+    assert set(f["fallback"]) == {f"{name}@{tick}" for tick, name in FALLBACK_TICKS.items()}
+    for label, entry in f["fallback"].items():
+        assert entry["regulating_before"], label
+        assert entry["time_to_fallback_ms"] is not None and entry["time_to_fallback_ms"] <= FALLBACK_LIMIT_MS, label
+        field = label.split("@")[0]
+        assert "fallback" in entry["status"] and field in entry["status"], (label, entry["status"])
+        assert entry["right_wheel_mode"] == MODE_REGULATING, label  # the other wheel is not affected
+        assert entry["recovered_after_ms"] is not None, f"{label}: not regulating again"
+    # Out-of-sequence or unattributable estimates are dropped; the previous (young) estimate stays in use.
+    assert all(n == 0 for n in f["no_fallback"].values()), f["no_fallback"]
+    rejected = f["rejected_estimates"]
+    assert rejected == {
+        "optimal_slip": 4,
+        "sigma": 1,
+        "normalized_sigma": 1,
+        "status": 1,
+        "header.stamp": 3,
+        "step": 4,  # two duplicates (both wheels), one replay, one step 1e6 ahead
+        "wheel": 1,
+    }
+    _assert_bounded(f)
+
+
+def test_bad_commands_are_rejected_by_the_simulator(estimates):
+    commands = estimates.figures["commands"]
+    assert commands["rejected_by_sim"] == commands["injected"] == 5
+    assert all(commands["log_lines"].values()), commands["log_lines"]
+
+
+def test_bad_runtime_parameters_are_rejected_logged_and_counted(estimates):
+    f = estimates.figures
+    for node, params in BAD_PARAMETERS.items():
+        results = f["parameters"][node]
+        assert [r["name"] for r in results] == [name for name, _ in params], node
+        for r in results:
+            assert not r["successful"] and r["reason"], (node, r)
+        assert f["parameter_counters"][node] == len(params), node
+    assert [r["successful"] for r in f["parameters"]["good"]] == [True]
+    assert f["missed_steps"] == 0
+    assert all(code == 0 for code in estimates.run.exit_codes.values()), estimates.run.exit_codes
+
+
+# -- 6. slow controller; 7. killed recorder ----------------------------------------------------------------
+
+
+def test_delayed_controller_misses_steps_and_the_plant_gets_a_bounded_command(delay):
+    f = delay.figures
+    assert f["missed_steps"] > f["missed_before_pause"], f"the pause made the simulator miss no step: {f}"
+    assert f["end_reason"] == "max_time"
+    assert f["exit_codes"]["controller"] == 0
+    _assert_bounded(f)
+
+
+def test_killed_recorder_keeps_every_acknowledged_message(delay):
+    f = delay.figures
+    assert f["acknowledged_at_kill"], "nothing was acknowledged before the kill"
+    assert all(n == 0 for n in f["lost_acknowledged"].values()), f["lost_acknowledged"]
+    assert f["ground_truth_contiguous"]
+    assert f["exit_codes"]["recorder"] == -9
+    assert all(code == 0 for name, code in f["exit_codes"].items() if name != "recorder")
+
+
+# -- the orchestrator --------------------------------------------------------------------------------------
+
+
+def test_orchestrator_names_the_node_that_died_and_leaves_no_process(tmp_path):
+    result = faults.scenario_node_failure(tmp_path, "controller")
+    assert result.figures["failed_node"] == "controller"
+    assert "exited with status -9" in result.figures["message"]
+    assert result.figures["left_behind"] == []
