@@ -1,0 +1,91 @@
+"""The estimator node, in its own process, publishes what the estimator core computes."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import rclpy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from ebrake_estimator.estimate import STATUS_OK, STATUS_WARMING_UP
+from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
+from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
+from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.landing import simulate_landing
+from ebrake_sim.laws import SlipPI
+from ebrake_sim.plant import LandingConfig
+from ebrake_tools.graph import wait_for_subscribers
+
+STEPS = 400
+SEED = 5
+
+
+def _measurements():
+    """Measured signals of the first STEPS steps of a slip-regulated landing on wet."""
+    law = SlipPI(0.12, 0.25, 2e4, 2e5, 8000.0)
+    result = simulate_landing("Wet", None, law, LandingConfig(max_time=STEPS / 1000.0), seed=SEED)
+    return [
+        (int(result.step[k]), float(result.time[k]), float(result.measured_speed[k]),
+         tuple(map(float, result.measured_wheel_rate[k])), tuple(map(float, result.measured_torque[k])))
+        for k in range(min(STEPS, len(result.step)))
+    ]  # fmt: skip
+
+
+def _publish(node, speed_pub, wheel_pub, rows, corrupt_step: int) -> None:
+    for step, t, v, rates, torques in rows:
+        sec, nsec = int(t), int(round((t - int(t)) * 1e9)) % 1_000_000_000
+        speed = GroundSpeed(step=step, speed=math.nan if step == corrupt_step else v)
+        speed.header.stamp.sec, speed.header.stamp.nanosec = sec, nsec
+        wheels = WheelStates(step=step, angular_rate=list(rates), brake_torque=list(torques))
+        wheels.header.stamp.sec, wheels.header.stamp.nanosec = sec, nsec
+        speed_pub.publish(speed)
+        wheel_pub.publish(wheels)
+        rclpy.spin_once(node, timeout_sec=0.0)
+
+
+def test_node_estimates_equal_the_core_and_reject_bad_pairs(ros_env, test_node, launcher):
+    rows = _measurements()
+    corrupt = 250
+    launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator", params={"seed": SEED})
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    got: list[FrictionEstimate] = []
+    est_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    test_node.create_subscription(FrictionEstimate, "/friction_estimate", got.append, est_qos)
+    speed_pub = test_node.create_publisher(GroundSpeed, "/ground_speed", qos)
+    wheel_pub = test_node.create_publisher(WheelStates, "/wheel_states", qos)
+    wait_for_subscribers(test_node, "/wheel_states", 1, timeout=30)
+    wait_for_subscribers(test_node, "/ground_speed", 1, timeout=30)
+    _publish(test_node, speed_pub, wheel_pub, rows, corrupt)
+    expected_ticks = len([r for r in rows if r[0] % 10 == 0]) * 2
+    deadline = time.monotonic() + 30
+    while len(got) < expected_ticks and time.monotonic() < deadline:
+        rclpy.spin_once(test_node, timeout_sec=0.05)
+    assert len(got) == expected_ticks
+
+    # The same measurements through the core, with the step the node saw corrupted the same way.
+    from ebrake_sim.sensors import Measurement
+
+    pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
+    pipeline.reset(SEED)
+    want = []
+    for step, t, v, rates, torques in rows:
+        want += pipeline.update(Measurement(step, t, math.nan if step == corrupt else v, rates, torques))
+    for msg, est in zip(sorted(got, key=lambda m: (m.step, m.wheel)), want, strict=True):
+        assert (msg.step, msg.wheel, msg.status) == (est.step, est.wheel, est.status)
+        if est.status == STATUS_OK:
+            assert msg.optimal_slip == est.optimal_slip and msg.sigma == est.sigma
+    statuses = {m.status for m in got}
+    assert STATUS_WARMING_UP in statuses and STATUS_OK in statuses
+    after = [m for m in got if m.step > corrupt]
+    before = [m for m in got if m.step < corrupt]
+    assert min(m.rejected for m in after) > max(m.rejected for m in before[-2:]), "NaN speed not counted"
+
+
+def test_corrupt_model_stops_the_node_naming_the_path(ros_env, launcher, tmp_path):
+    bad = tmp_path / "corrupt.pt"
+    bad.write_bytes(b"not a torch file")
+    node = launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator",
+                          params={"model_path": str(bad)})  # fmt: skip
+    assert node.wait(timeout=60) == 2
+    assert str(bad) in node.log_tail()
