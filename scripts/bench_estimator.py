@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import numpy as np
     import torch
+
     from ebrake_estimator.artifact import DEFAULT_ARTIFACT, load_artifact
     from ebrake_estimator.baseline import RlsBaseline, baseline_estimate_windows
     from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor

@@ -60,12 +60,12 @@ def bench_in_process(scenario: str, repeats: int) -> None:
 
 def bench_node(max_time: float, rate_hz: float, fast_controller: bool) -> None:
     import rclpy
-    from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
-    from ebrake_tools.processes import start_node
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from ebrake_msgs.msg import BrakeCommand, GroundSpeed, SimStatus, WheelStates
+    from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
+    from ebrake_tools.processes import start_node
 
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     with reserve_domain_id() as lease:

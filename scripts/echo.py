@@ -100,10 +100,11 @@ def echo_bag(args: argparse.Namespace, out: TextIO) -> int:
 def echo_live(args: argparse.Namespace, out: TextIO, ros_argv: list[str]) -> int:
     """Print the topic's messages from the graph; returns the exit status."""
     import rclpy
-    from ebrake_tools.recorder import message_class, subscription_qos
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.expand_topic_name import expand_topic_name
     from rclpy.signals import SignalHandlerOptions
+
+    from ebrake_tools.recorder import message_class, subscription_qos
 
     stop = threading.Event()
     rclpy.init(args=ros_argv, signal_handler_options=SignalHandlerOptions.NO)

@@ -22,10 +22,11 @@ import threading
 from pathlib import Path
 
 import rclpy
-from ebrake_tools.bag import STORAGES
-from ebrake_tools.recorder import Recorder, RecorderConfig, TopicSpec
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
+
+from ebrake_tools.bag import STORAGES
+from ebrake_tools.recorder import Recorder, RecorderConfig, TopicSpec
 
 _DEFAULTS = RecorderConfig(out=Path("."))
 

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from ebrake_tools.bag import CheckpointWriter, acknowledged_counts, make_typestore, read_bag, recover
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+from ebrake_tools.bag import CheckpointWriter, acknowledged_counts, make_typestore, read_bag, recover
 
 ROOT = Path(__file__).resolve().parents[1]
 MSG_DIR = ROOT / "src" / "ebrake_msgs" / "msg"

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from ebrake_estimator.baseline import (
     RlsBaseline,
     RlsConfig,

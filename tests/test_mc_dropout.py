@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 import torch
-from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
-from ebrake_estimator.model import MlpConfig, SlipMLP
 from scipy import stats
 from torch import nn
+
+from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
+from ebrake_estimator.model import MlpConfig, SlipMLP
 
 torch.set_num_threads(1)
 

@@ -6,6 +6,7 @@ import os
 import sys
 
 import pytest
+
 from ebrake_tools.processes import NodeGroup, NodeProcess, ros_arguments, wait_until
 
 SPAWNS_GRANDCHILD = (

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
+
 from ebrake_estimator.derivative_filter import FilteredDifferentiator, filter_batch
 from ebrake_estimator.reconstruction import (
     ReconstructionConfig,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from ebrake_sim.actuator import ActuatorParams, load_actuator
 
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from ebrake_sim.friction import ROADS
 
 # Published optimal slips (DESIGN.md / section II-A): dry 0.170, wet 0.131, snow 0.060.

@@ -7,6 +7,7 @@ import math
 
 import pytest
 import yaml
+
 from ebrake_sim.actuator import ActuatorParams, load_actuator
 from ebrake_sim.aircraft import default_aircraft_file, load_aircraft
 from ebrake_sim.friction import ROADS

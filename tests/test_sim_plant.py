@@ -7,13 +7,14 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import simpson
+
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.friction import ROADS
 from ebrake_sim.landing import LandingConfig, LandingResult, Plant, simulate_landing
 from ebrake_sim.laws import ConstantTorque, SlipPI
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import SensorParams
-from scipy.integrate import simpson
 
 AIRCRAFT = load_aircraft()
 TRUTH_RUN = LandingConfig(sensor_noise=False)

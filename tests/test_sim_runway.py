@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.friction import ROADS
 from ebrake_sim.plant import LandingConfig

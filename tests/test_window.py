@@ -7,6 +7,7 @@ from collections import deque
 
 import numpy as np
 import pytest
+
 from ebrake_estimator.window import SlipWindow
 
 

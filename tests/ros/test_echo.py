@@ -9,14 +9,14 @@ import echo
 import numpy as np
 import pytest
 import yaml
-from ebrake_tools.bag import make_typestore
-from ebrake_tools.msg_yaml import echo_text, get_field, message_to_yaml
-from ebrake_tools.processes import NodeProcess
 from msg_samples import MESSAGE_TYPES, sample, topic_of
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Writer
 
 import ebrake_msgs.msg as ebrake_msgs
+from ebrake_tools.bag import make_typestore
+from ebrake_tools.msg_yaml import echo_text, get_field, message_to_yaml
+from ebrake_tools.processes import NodeProcess
 
 HERE = Path(__file__).resolve()
 ROOT = HERE.parents[2]

@@ -18,10 +18,6 @@ import numpy as np
 import pytest
 import rclpy
 import yaml
-from ebrake_tools.bag import acknowledged_counts, make_typestore, read_bag
-from ebrake_tools.msg_yaml import message_to_plain
-from ebrake_tools.processes import NodeProcess, wait_until
-from ebrake_tools.recorder import Recorder, RecorderConfig, TopicSpec, recorder_process
 from msg_samples import sample
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -29,6 +25,10 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 import ebrake_msgs.msg as ebrake_msgs
+from ebrake_tools.bag import acknowledged_counts, make_typestore, read_bag
+from ebrake_tools.msg_yaml import message_to_plain
+from ebrake_tools.processes import NodeProcess, wait_until
+from ebrake_tools.recorder import Recorder, RecorderConfig, TopicSpec, recorder_process
 
 HERE = Path(__file__).resolve()
 SCRIPTS = HERE.parents[2] / "scripts"

@@ -13,14 +13,14 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, Measurement, simulate_landing
 from ebrake_sim.laws import SlipPI
 from ebrake_tools.graph import wait_for_publishers
 from ebrake_tools.processes import start_node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-
-from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 SCENARIO, SEED, RATE_HZ = "DSW", 7, 200.0
