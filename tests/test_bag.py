@@ -49,6 +49,8 @@ def sim_status(k: int):
         state=k % 3,
         position=0.5 * k,
         elapsed=0.001 * k,
+        stopping_distance=100.0 + k,
+        stopping_time=5.0 + 0.5 * k,
         missed_steps=2 * k,
         rejected_commands=3 * k,
         deadline_misses=4 * k,

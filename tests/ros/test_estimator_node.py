@@ -32,8 +32,13 @@ def _measurements():
     ]  # fmt: skip
 
 
-def _publish(node, speed_pub, wheel_pub, rows, corrupt_step: int) -> None:
+def _publish(node, speed_pub, wheel_pub, rows, corrupt_step: int, got: list) -> None:
+    """Publish like the lockstep graph does: never more than one estimator tick ahead of the estimates."""
     for step, t, v, rates, torques in rows:
+        if step % 10 == 0:
+            deadline = time.monotonic() + 10.0
+            while len(got) < step // 10 * 2 and time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.01)
         sec, nsec = int(t), int(round((t - int(t)) * 1e9)) % 1_000_000_000
         speed = GroundSpeed(step=step, speed=math.nan if step == corrupt_step else v)
         speed.header.stamp.sec, speed.header.stamp.nanosec = sec, nsec
@@ -56,7 +61,7 @@ def test_node_estimates_equal_the_core_and_reject_bad_pairs(ros_env, test_node, 
     wheel_pub = test_node.create_publisher(WheelStates, "/wheel_states", qos)
     wait_for_subscribers(test_node, "/wheel_states", 1, timeout=30)
     wait_for_subscribers(test_node, "/ground_speed", 1, timeout=30)
-    _publish(test_node, speed_pub, wheel_pub, rows, corrupt)
+    _publish(test_node, speed_pub, wheel_pub, rows, corrupt, got)
     expected_ticks = len([r for r in rows if r[0] % 10 == 0]) * 2
     deadline = time.monotonic() + 30
     while len(got) < expected_ticks and time.monotonic() < deadline:

@@ -74,8 +74,10 @@ def test_killed_estimator_falls_back_within_50_ms_and_the_roll_goes_on(restart):
     assert f["time_to_fallback_ms"] is not None and f["time_to_fallback_ms"] <= FALLBACK_LIMIT_MS, f
     assert "fallback" in f["status_at_fallback"] and "stale" in f["status_at_fallback"], f
     assert f["outage_not_fallback"] == 0, f"a step of the outage left the fallback set point: {f}"
-    # The controller waited one estimator tick out in full, then stopped waiting: the roll went on at speed.
-    assert f["estimate_timeouts"] == 1, f
+    # The controller waited one estimator tick out in full when the estimator died, then stopped waiting: the
+    # roll went on at speed. The restart is a second event: the new process's first tick may be waited out once
+    # more while it loads its model, so two full waits at most over the run (not one per tick of the outage).
+    assert 1 <= f["estimate_timeouts"] <= 2, f
     # The simulator may miss a step or so while DDS still delivers to the killed reader (a publish stalled
     # about 1.7 s once, here); the held command is the last valid one, bounded like every other.
     assert f["missed_steps"] <= MAX_MISSED_AT_KILL, f

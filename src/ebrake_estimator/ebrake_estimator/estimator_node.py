@@ -61,8 +61,11 @@ ESTIMATE_QOS = QoSProfile(
 )
 """Estimates are latched: a subscription matched a moment after a tick still gets it."""
 SPEED, WHEELS = "/ground_speed", "/wheel_states"
-MOVED_ON_STEPS = 10
-"""A step still missing a measurement when a topic is this many steps further is fed with the part as NaN."""
+MOVED_ON_STEPS = 50
+"""A step still missing a measurement when a topic is this many steps further is fed with the part as NaN.
+
+Well above the 10 steps by which the simulator may run ahead between two estimator ticks (the waiter
+hands messages over topic by topic, so one topic can be that far ahead within a batch)."""
 MAX_OPEN_STEPS = 200
 """Steps kept waiting for their second measurement; beyond, the oldest is fed with the missing part as NaN."""
 DIAGNOSTICS_EVERY = 100
