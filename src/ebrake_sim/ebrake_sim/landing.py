@@ -13,9 +13,10 @@ so the graph in lockstep mode reproduces these numbers for the same scenario and
 from __future__ import annotations
 
 import math
-from array import array
+import struct
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from types import FunctionType, MethodType
 
 import numpy as np
 
@@ -45,6 +46,20 @@ TorqueLaw = Callable[[Measurement], Sequence[float]]
 TRUTH_COLUMNS = ("time", "position", "speed", "wheel_rate_l", "wheel_rate_r", "slip_l", "slip_r",
                  "friction_l", "friction_r", "normal_load", "torque_l", "torque_r", "segment")  # fmt: skip
 """Order of :meth:`Plant.record`'s row."""
+MEASURED_COLUMNS = ("speed", "wheel_rate_l", "wheel_rate_r", "torque_l", "torque_r")
+"""Order of a recorded measurement row."""
+
+# A recorded step is packed to raw doubles at once, truth, measurement and command in one row:
+# struct converts it in C, and the floats are freed right away instead of piling up as objects
+# until the end (which costs more than the packing: allocation outside the float free list, and
+# garbage-collector passes over the rows).
+_TRUTH_END = len(TRUTH_COLUMNS)
+_MEASURED_END = _TRUTH_END + len(MEASURED_COLUMNS)
+_ROW_WIDTH = _MEASURED_END + 2
+_pack_truth = struct.Struct(f"{_TRUTH_END}d").pack  # the plant's row as is
+_pack_measured = struct.Struct(f"{_MEASURED_END - _TRUTH_END}d").pack
+_pack_command = struct.Struct("2d").pack
+_pack_measured_and_command = struct.Struct(f"{_ROW_WIDTH - _TRUTH_END}d").pack
 
 
 @dataclass(frozen=True)
@@ -159,16 +174,7 @@ def simulate_landing(
     plant = Plant(scenario, aircraft, config)
     plant.reset(seed)
     recorder = LandingRecorder(plant)
-    measure, step, before, after = plant.measure, plant.step, recorder.before_step, recorder.after_step
-    while not plant.finished:
-        m = measure()
-        before(m)  # recorded before the law sees it, so a law that mutates it cannot alter the record
-        command = torque_law(m)
-        try:
-            step(command)
-        except ValueError as exc:
-            raise ValueError(f"torque_law at step {m.step} (t = {m.time:.6f} s): {exc}") from None
-        after()
+    recorder._record_roll(torque_law)
     return recorder.result()
 
 
@@ -193,31 +199,67 @@ class LandingRecorder:
 
     def __init__(self, plant: Plant) -> None:
         self.plant = plant
-        # Flat float buffers: appending a row is cheap and the arrays come out without a copy.
-        self._truth, self._measured, self._commands = array("d"), array("d"), array("d")
+        self._rows: list[bytes] = []  # one per step: truth, measurement, command (see _pack_row)
+        self._observed = b""  # truth and measurement recorded by before_step, waiting for the command
 
     def before_step(self, measurement: Measurement) -> None:
         """Record the truth and ``measurement`` of the current step (call before ``plant.step``)."""
-        self._truth.extend(self.plant.record())
-        self._measured.extend((measurement.speed, *measurement.wheel_rates, *measurement.torques))
+        rates, torques = measurement.wheel_rates, measurement.torques
+        self._observed = _pack_truth(*self.plant.record()) + _pack_measured(
+            measurement.speed, rates[0], rates[1], torques[0], torques[1]
+        )
 
     def after_step(self) -> None:
         """Record the command that the step just taken applied."""
-        self._commands.extend(self.plant.command)
+        self._rows.append(self._observed + _pack_command(*self.plant.command))
+
+    def _record_roll(self, torque_law: TorqueLaw) -> None:
+        """Run the plant to its end with ``torque_law``, recording each step: :func:`simulate_landing`'s loop.
+
+        The protocol of the class docstring with before_step and after_step written out, and the
+        plant's measurement, row, command and end read directly: this loop is the in-process
+        simulator's cost, and each method call or property per step would add 1-2 % to it.
+        """
+        plant = self.plant
+        step, law, append = plant.step, _direct_call(torque_law), self._rows.append
+        pack_truth, pack_rest = _pack_truth, _pack_measured_and_command
+        while not plant._reason:
+            m = plant._measurement  # plant.measure()
+            truth = plant._row  # plant.record()
+            # Taken before the law sees it, so a law that mutates it cannot alter the record.
+            speed, rates, torques = m.speed, m.wheel_rates, m.torques
+            command = law(m)
+            try:
+                step(command)
+            except ValueError as exc:
+                raise ValueError(f"torque_law at step {m.step} (t = {m.time:.6f} s): {exc}") from None
+            applied = plant._command  # plant.command
+            rest = (speed, rates[0], rates[1], torques[0], torques[1], applied[0], applied[1])
+            append(pack_truth(*truth) + pack_rest(*rest))
 
     def result(self) -> LandingResult:
         """The recorded roll; adds the final state's row (without command) unless the roll diverged."""
         plant = self.plant
+        rows = self._rows
         # A diverged step left the state of the last recorded row; otherwise the final state gets its own row.
         if plant.reason != REASON_DIVERGED:
             self.before_step(plant.measure())
-            self._commands.extend((math.nan, math.nan))
-        return _result(
-            plant,
-            np.frombuffer(self._truth).reshape(-1, len(TRUTH_COLUMNS)),
-            np.frombuffer(self._measured).reshape(-1, 5),
-            np.frombuffer(self._commands).reshape(-1, 2),
-        )
+            rows = [*rows, self._observed + _pack_command(math.nan, math.nan)]
+        table = np.frombuffer(bytearray().join(rows), dtype=float).reshape(-1, _ROW_WIDTH)
+        return _result(plant, table[:, :_TRUTH_END], table[:, _TRUTH_END:_MEASURED_END], table[:, _MEASURED_END:])
+
+
+def _direct_call(torque_law: TorqueLaw) -> TorqueLaw:
+    """``torque_law`` itself, or for an instance of a class with a plain Python ``__call__``, that bound to it.
+
+    Calling the bound method is the same call (Python looks ``__call__`` up on the type) without the
+    detour through the type's call slot, which costs about as much as a short law itself.
+    """
+    for klass in type(torque_law).__mro__:
+        if "__call__" in vars(klass):
+            call = vars(klass)["__call__"]  # as stored: a staticmethod or a C slot is left alone
+            return MethodType(call, torque_law) if type(call) is FunctionType else torque_law
+    return torque_law
 
 
 def _result(plant: Plant, truth: np.ndarray, measured: np.ndarray, commands: np.ndarray) -> LandingResult:
@@ -238,9 +280,10 @@ def _result(plant: Plant, truth: np.ndarray, measured: np.ndarray, commands: np.
         position=truth[:, 1],
         speed=truth[:, 2],
         wheel_rate=truth[:, 3:5],
-        surface=names[segment],
-        optimal_slip=optimum[segment, 0],
-        peak_friction=optimum[segment, 1],
+        # take: the same as names[segment] etc., 10x faster than numpy's fancy indexing here
+        surface=names.take(segment, axis=0),
+        optimal_slip=optimum[:, 0].take(segment, axis=0),
+        peak_friction=optimum[:, 1].take(segment, axis=0),
         slip=truth[:, 5:7],
         friction=truth[:, 7:9],
         normal_load=np.repeat(truth[:, 9:10], 2, axis=1),

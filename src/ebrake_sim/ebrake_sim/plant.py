@@ -32,15 +32,14 @@ odd extension mu(-lambda) = -mu(lambda), which bounds it by the peak.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from ebrake_sim.actuator import ActuatorParams, lag_response, load_actuator
 from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.checks import check_int, check_number
-from ebrake_sim.friction import Burckhardt
 from ebrake_sim.runway import Scenario, load_scenario
-from ebrake_sim.sensors import Measurement, SensorParams, Sensors, load_sensors
+from ebrake_sim.sensors import Measurement, SensorParams, Sensors, load_sensors, new_measurement
 
 REASON_STOPPED = "stopped"
 """The ground speed reached ``LandingConfig.stop_speed``: the normal end of a roll."""
@@ -48,6 +47,8 @@ REASON_MAX_TIME = "max_time"
 """The roll lasted ``LandingConfig.max_time`` without reaching the stop speed."""
 REASON_DIVERGED = "diverged"
 """The integration produced a non-finite state; the last finite state was kept."""
+
+_INF = math.inf
 
 MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 100000.0
 """Range of ``LandingConfig.rate_hz``, Hz."""
@@ -167,48 +168,6 @@ class Truth:
     torques: tuple[float, float]
 
 
-def _wheel_rhs(
-    aircraft: AircraftParams, left: Burckhardt, right: Burckhardt
-) -> Callable[..., tuple[float, float, float]]:
-    """Right-hand side (dv/dt, dw_L/dt, dw_R/dt) for fixed surfaces, constants bound as locals for speed."""
-    r = aircraft.wheel_radius
-    inv_mass = 1.0 / aircraft.mass
-    r_over_j = r / aircraft.wheel_inertia
-    inv_j = 1.0 / aircraft.wheel_inertia
-    load_static = aircraft.load_share * aircraft.mass * aircraft.gravity
-    load_lift = aircraft.load_share * aircraft.lift_coefficient
-    k_drag = aircraft.drag_coefficient
-    l1, l2, l3 = left.b1, left.b2, left.b3
-    q1, q2, q3 = right.b1, right.b2, right.b3
-    exp = math.exp
-
-    def rhs(v: float, wl: float, wr: float, tl: float, tr: float) -> tuple[float, float, float]:
-        v2 = v * v
-        fz = load_static - load_lift * v2
-        if fz < 0.0:
-            fz = 0.0
-        ratio = r / v
-        lam = 1.0 - wl * ratio
-        if lam >= 0.0:
-            fl = (l1 * (1.0 - exp(-l2 * lam)) - l3 * lam) * fz
-        else:
-            fl = (l1 * (exp(l2 * lam) - 1.0) - l3 * lam) * fz
-        lam = 1.0 - wr * ratio
-        if lam >= 0.0:
-            fr = (q1 * (1.0 - exp(-q2 * lam)) - q3 * lam) * fz
-        else:
-            fr = (q1 * (exp(q2 * lam) - 1.0) - q3 * lam) * fz
-        al = r_over_j * fl - tl * inv_j
-        if wl <= 0.0 and al < 0.0:
-            al = 0.0
-        ar = r_over_j * fr - tr * inv_j
-        if wr <= 0.0 and ar < 0.0:
-            ar = 0.0
-        return -(fl + fr + k_drag * v2) * inv_mass, al, ar
-
-    return rhs
-
-
 class Plant:
     """One landing roll, advanced step by step; shared by the in-process loop and the ROS node.
 
@@ -231,6 +190,20 @@ class Plant:
         Unknown scenario, or a touchdown speed not above the stop speed.
     """
 
+    # Slots: CPython 3.11 specializes attribute access on them; an instance dict with this many
+    # keys (more than the 30 of a shared-key dict) would fall back to dictionary lookups.
+    __slots__ = (
+        # configuration
+        "scenario", "aircraft", "config", "touchdown_speed", "dt", "seed",
+        "_max_steps", "_stop_speed", "_max_substeps", "_stiffness_gain", "_step_constants",
+        "_segments", "_starts", "_optimum", "_segment_curves", "_segment_slopes",
+        "_substep_cache", "_one_substep", "_sensors", "_sensor_measure", "_track_angles",
+        # state of the current step
+        "substeps_taken", "_k", "_t", "_x", "_v", "_w", "_angle", "_torque", "_command", "_reason",
+        "_stop_distance", "_stop_time", "_segment", "_next_start", "_curves", "_slopes",
+        "_forces", "_row", "_n_sub", "_measurement",
+    )  # fmt: skip
+
     def __init__(
         self, scenario: Scenario | str, aircraft: AircraftParams | None = None, config: LandingConfig | None = None
     ) -> None:
@@ -250,22 +223,44 @@ class Plant:
         self.dt = self.config.dt
         self._max_steps = math.ceil(self.config.max_time * self.config.rate_hz - 1e-9)
         self._stop_speed = self.config.stop_speed
-        act = self.config.actuator
-        self._tau, self._rate, self._tmax = act.time_constant, act.rate_limit, act.max_torque
+        self._max_substeps = self.config.max_substeps
         self._segments = self.scenario.segments
         self._starts = self.scenario.starts
-        self._curves = [tuple(self.scenario.curves[name] for name in seg.surfaces) for seg in self._segments]
-        self._optimum = [
-            (tuple(c.optimal_slip for c in pair), tuple(c.peak_friction for c in pair)) for pair in self._curves
-        ]
-        # rho dt / stiffness_step = gain * F_z |dmu/dlambda| / v (module docstring)
-        self._stiffness_gain = (
-            self.aircraft.wheel_radius**2 * self.dt / (self.aircraft.wheel_inertia * self.config.stiffness_step)
+        curves = [tuple(self.scenario.curves[name] for name in seg.surfaces) for seg in self._segments]
+        self._optimum = [(tuple(c.optimal_slip for c in pair), tuple(c.peak_friction for c in pair)) for pair in curves]
+        # Per segment: (b1, -b2, b3) of the left and the right curve, one tuple to unpack per step instead
+        # of 6 attributes, and (b1 b2, b3) of each for the slope dmu/dlambda = b1 b2 exp(-b2 lambda) - b3.
+        self._segment_curves = [(l.b1, -l.b2, l.b3, r.b1, -r.b2, r.b3) for l, r in curves]  # noqa: E741
+        self._segment_slopes = [(l.b1 * l.b2, l.b3, r.b1 * r.b2, r.b3) for l, r in curves]  # noqa: E741
+        a, act = self.aircraft, self.config.actuator
+        # The constants of a step, one tuple to unpack. The actuator: T_max, tau, R and the band
+        # -R tau <= c - T <= R tau in which it is a plain lag. Eqs. (1)-(3): F_z = Q_g M g - Q_g K_P v^2 and
+        # 1 / M, r / J, 1 / J are the forms the right-hand side has always used, so the trajectory is
+        # bit-identical to former versions; multiplying by -1/M instead of negating is exact.
+        self._step_constants = (
+            act.max_torque,
+            act.time_constant,
+            act.rate_limit,
+            act.rate_limit * act.time_constant,
+            -(act.rate_limit * act.time_constant),
+            a.wheel_radius,
+            a.wheel_radius / a.wheel_inertia,
+            1.0 / a.wheel_inertia,
+            -(1.0 / a.mass),
+            a.load_share * a.mass * a.gravity,
+            a.load_share * a.lift_coefficient,
+            a.drag_coefficient,
         )
-        self._measurement: Measurement | None = None
-        self._rhs_cache: dict[int, Callable[..., tuple[float, float, float]]] = {}
+        # rho dt / stiffness_step = gain * F_z |dmu/dlambda| / v (module docstring)
+        self._stiffness_gain = a.wheel_radius**2 * self.dt / (a.wheel_inertia * self.config.stiffness_step)
         self._substep_cache: dict[int, tuple[float, float, float, float, float]] = {}
+        self._one_substep = self._substeps(1)
         self._sensors = Sensors(self.config.sensors, self.dt, self.config.sensor_noise)
+        # Ideal sensors report the truth: the plant builds that measurement itself (Sensors.measure
+        # would return the same), one call less per step.
+        self._sensor_measure = self._sensors.measure if self.config.sensor_noise else None
+        # The wheel angles only feed the encoder: without one they are not integrated (they stay 0).
+        self._track_angles = self.config.sensor_noise and self.config.sensors.encoder_counts > 0
         self.reset(0)
 
     def reset(self, seed: int = 0) -> None:
@@ -282,20 +277,21 @@ class Plant:
         w0 = (1.0 - self.config.initial_slip) * v0 / self.aircraft.wheel_radius
         t0 = self.config.initial_torque
         self._k = 0
+        self._t = 0 * self.dt
         self._x = 0.0
         self._v = v0
         self._w = (w0, w0)
         self._angle = (0.0, 0.0)
         self._torque = (t0, t0)
         self._command = (t0, t0)
-        self._segment = 0
         self._reason = ""
         self._stop_distance = math.nan
         self._stop_time = math.nan
         self.substeps_taken = 0
         self._sensors.reset(self.seed, (0.0, 0.0), (w0, w0))
-        self._enter_segment(self._segment)
-        self._refresh()
+        self._enter_segment(0)
+        self._evaluate()
+        self._measure()
 
     @property
     def step_index(self) -> int:
@@ -305,7 +301,7 @@ class Plant:
     @property
     def time(self) -> float:
         """Sim time t_k = k dt of the current step, s."""
-        return self._k * self.dt
+        return self._t
 
     @property
     def position(self) -> float:
@@ -320,7 +316,7 @@ class Plant:
     @property
     def finished(self) -> bool:
         """True once the roll has ended (see :attr:`reason`)."""
-        return bool(self._reason)
+        return self._reason != ""
 
     @property
     def reason(self) -> str:
@@ -343,66 +339,96 @@ class Plant:
         return self._stop_time
 
     def _enter_segment(self, index: int) -> None:
+        """Make segment ``index`` current: its curves for the step and the position where the next begins."""
         self._segment = index
         self._next_start = self._starts[index + 1] if index + 1 < len(self._starts) else math.inf
-        rhs = self._rhs_cache.get(index)
-        if rhs is None:
-            left, right = self._curves[index]
-            rhs = self._rhs_cache[index] = _wheel_rhs(self.aircraft, left, right)
-        self._rhs = rhs
+        self._curves = self._segment_curves[index]
+        self._slopes = self._segment_slopes[index]
 
-    def _refresh(self) -> None:
-        """Derived outputs of the current state (slip, friction, load) and the sub-step count of the next step."""
+    def _evaluate(self) -> None:
+        """Tire forces, slip, friction and load at the current state, and the sub-step count of the next step.
+
+        The same arithmetic as the end of each sub-step in :meth:`step` (which does it inline); needed
+        at touchdown and when a step enters a new segment, whose curves the step did not use.
+        """
+        _, _, _, _, _, r, _, _, _, load_static, load_lift, _ = self._step_constants
+        l1, nl2, l3, q1, nq2, q3 = self._curves
         v = self._v
-        fz = self.aircraft.normal_load(v)
-        left, right = self._curves[self._segment]
-        r = self.aircraft.wheel_radius
-        sl = (v - r * self._w[0]) / v
-        sr = (v - r * self._w[1]) / v
-        el = math.exp(-left.b2 * abs(sl))
-        er = math.exp(-right.b2 * abs(sr))
-        ml = left.b1 * (1.0 - el) - left.b3 * abs(sl)
-        mr = right.b1 * (1.0 - er) - right.b3 * abs(sr)
-        self._slip = (sl, sr)
-        self._mu = (ml if sl >= 0.0 else -ml, mr if sr >= 0.0 else -mr)
-        self._fz = fz
-        slope = max(abs(left.b1 * left.b2 * el - left.b3), abs(right.b1 * right.b2 * er - right.b3))
-        n = math.ceil(self._stiffness_gain * fz * slope / v)
-        self._n_sub = 1 if n <= 1 else min(n, self.config.max_substeps)
-        self._measurement = None
+        wl, wr = self._w
+        vv = v * v
+        fz = load_static - load_lift * vv
+        if fz < 0.0:
+            fz = 0.0
+        ratio = r / v
+        sl = 1.0 - wl * ratio
+        if sl >= 0.0:
+            el = math.exp(nl2 * sl)
+            ml = l1 * (1.0 - el) - l3 * sl
+        else:
+            el = math.exp(-(nl2 * sl))
+            ml = l1 * (el - 1.0) - l3 * sl
+        sr = 1.0 - wr * ratio
+        if sr >= 0.0:
+            er = math.exp(nq2 * sr)
+            mr = q1 * (1.0 - er) - q3 * sr
+        else:
+            er = math.exp(-(nq2 * sr))
+            mr = q1 * (er - 1.0) - q3 * sr
+        self._forces = (ml * fz, mr * fz, vv)
+        self._row = (self._t, self._x, v, wl, wr, sl, sr, ml, mr, fz, self._torque[0], self._torque[1], self._segment)
+        self._n_sub = self._substep_count(el, er, fz, v)
+
+    def _substep_count(self, el: float, er: float, fz: float, v: float) -> int:
+        """Sub-steps of the next step from exp(-b2 |lambda|) of each wheel, the load and the speed."""
+        b12l, b3l, b12r, b3r = self._slopes
+        slope_l = b12l * el - b3l
+        slope_r = b12r * er - b3r
+        if slope_l < 0.0:
+            slope_l = -slope_l
+        if slope_r < 0.0:
+            slope_r = -slope_r
+        stiff = self._stiffness_gain * fz * (slope_l if slope_l >= slope_r else slope_r) / v
+        # ceil(stiff) <= 1 exactly when stiff <= 1: the usual case skips the ceil.
+        if stiff <= 1.0:
+            return 1
+        n = math.ceil(stiff)
+        return n if n < self._max_substeps else self._max_substeps
 
     def measure(self) -> Measurement:
         """What the sensors report at the current step (drawn once per step, then cached)."""
-        if self._measurement is None:
-            self._measurement = self._sensors.measure(
-                self._k, self._k * self.dt, self._v, self._angle, self._w, self._torque
-            )
         return self._measurement
+
+    def _measure(self) -> None:
+        """Draw the measurement of the current step (exactly once per step: the noise stream and the
+        encoder advance with it; step() does the same inline)."""
+        sensor_measure = self._sensor_measure
+        if sensor_measure is None:
+            self._measurement = Measurement(self._k, self._t, self._v, self._w, self._torque)
+        else:
+            self._measurement = sensor_measure(self._k, self._t, self._v, self._angle, self._w, self._torque)
 
     def truth(self) -> Truth:
         """Ground truth at the current step."""
-        seg = self._segment
+        _, x, v, _, _, sl, sr, ml, mr, fz, _, _, seg = self._row
         lam_opt, mu_opt = self._optimum[seg]
         return Truth(
             step=self._k,
-            time=self._k * self.dt,
-            position=self._x,
-            speed=self._v,
+            time=self._t,
+            position=x,
+            speed=v,
             wheel_rates=self._w,
             surfaces=self._segments[seg].surfaces,
             optimal_slip=lam_opt,
             peak_friction=mu_opt,
-            slip=self._slip,
-            friction=self._mu,
-            normal_load=(self._fz, self._fz),
+            slip=(sl, sr),
+            friction=(ml, mr),
+            normal_load=(fz, fz),
             torques=self._torque,
         )
 
     def record(self) -> tuple:
         """Flat row of the current truth for fast logging (see ``landing.TRUTH_COLUMNS``)."""
-        w, slip, mu, torque = self._w, self._slip, self._mu, self._torque
-        return (self._k * self.dt, self._x, self._v, w[0], w[1], slip[0], slip[1], mu[0], mu[1], self._fz,
-                torque[0], torque[1], self._segment)  # fmt: skip
+        return self._row  # built once per step by step() (a tuple: safe to share)
 
     def check_command(self, command: Sequence[float]) -> tuple[float, float]:
         """The command as two floats, N m.
@@ -424,6 +450,21 @@ class Plant:
             )
         return left, right
 
+    def _substeps(self, n: int) -> tuple[float, float, float, float, float]:
+        """h, h/2, h/6 and the actuator decays exp(-h/(2 tau)), exp(-h/tau) of ``n`` sub-steps (cached)."""
+        sub = self._substep_cache.get(n)
+        if sub is None:
+            tau = self.config.actuator.time_constant
+            h = self.dt / n
+            sub = self._substep_cache[n] = (
+                h,
+                h / 2.0,
+                h / 6.0,
+                math.exp(-h / (2.0 * tau)),
+                math.exp(-h / tau),
+            )
+        return sub
+
     def step(self, command: Sequence[float]) -> None:
         """Apply ``command`` (brake torques left, right, N m; saturated by the actuator) and advance one step.
 
@@ -436,60 +477,150 @@ class Plant:
         """
         if self._reason:
             raise RuntimeError(f"the roll has finished ({self._reason}); reset() to start another")
-        left, right = self.check_command(command)
-        if self._measurement is None:
-            self.measure()  # the noise stream and the encoder advance once per step, measured or not
+        # check_command's conversion, inline (this runs every step); on bad input check_command raises.
+        try:
+            left, right = command
+            left, right = float(left), float(right)
+        except (TypeError, ValueError):
+            left = right = math.nan
+        # (Comparisons written out, not chained: CPython 3.11 specializes only a comparison followed by a jump.)
+        if not (left >= 0.0 and left < _INF and right >= 0.0 and right < _INF):
+            self.check_command(command)
         self._command = (left, right)
-        tmax = self._tmax
+        tmax, tau, rate, band, nband, r, r_over_j, inv_j, neg_inv_mass, load_static, load_lift, k_drag = (
+            self._step_constants
+        )
         cl = left if left < tmax else tmax
         cr = right if right < tmax else tmax
         n = self._n_sub
-        sub = self._substep_cache.get(n)
-        if sub is None:
-            h = self.dt / n
-            sub = self._substep_cache[n] = (
-                h,
-                h / 2.0,
-                h / 6.0,
-                math.exp(-h / (2.0 * self._tau)),
-                math.exp(-h / self._tau),
-            )
-        h, h2, h6, decay_half, decay_full = sub
-        tau, rate, rhs = self._tau, self._rate, self._rhs
-        band = rate * tau
+        h, h2, h6, decay_half, decay_full = self._one_substep if n == 1 else self._substeps(n)
+        # Everything below is the simulator's cost: every name is a local, and the right-hand side
+        # (eqs. 1-4) is written out where it is evaluated instead of called, saving a call and a
+        # tuple per evaluation. The four evaluations of a sub-step are the stages 2, 3, 4 and the
+        # evaluation at the new state, whose tire forces are stage 1 of the next sub-step (or step)
+        # and, after the last sub-step, the step's slip, friction and load for truth() and record().
+        # Each evaluation at (v, w_L, w_R) is:
+        #   F_z = max(0, Q_g M g - Q_g K_P v^2);  lambda_i = 1 - w_i r / v;
+        #   F_x,i = mu_i(lambda_i) F_z, mu odd in lambda;  dw_i = (r F_x,i - T_i) / J, >= 0 at w_i <= 0;
+        #   dv = -(F_x,L + F_x,R + K_D v^2) / M.
+        # The arithmetic is operation for operation that of the former `rhs` function (the
+        # trajectory is bit-identical to it).
+        l1, nl2, l3, q1, nq2, q3 = self._curves
+        exp = math.exp
+        track_angles = self._track_angles
         x, v = self._x, self._v
         wl, wr = self._w
         al_, ar_ = self._angle
         tl, tr = self._torque
+        fl, fr, vv = self._forces  # tire forces and v^2 at the state, evaluated at the end of the last step
+        remaining = n  # a countdown: cheaper than creating a range per step for the usual n = 1
         try:
-            for _ in range(n):
-                # Inside the band the actuator is a plain lag (the usual case); lag_response handles the ramp.
+            while remaining:
+                remaining -= 1
+                # Actuator output at the stage times (t, t + h/2, t + h). Inside the band it is a plain
+                # lag (the usual case); lag_response handles the ramp at the rate limit.
                 e = cl - tl
-                if -band <= e <= band:
+                if e >= nband and e <= band:
                     tlh, tl1 = cl - e * decay_half, cl - e * decay_full
                 else:
-                    tlh, tl1 = (
-                        lag_response(tl, cl, h2, decay_half, tau, rate),
-                        lag_response(tl, cl, h, decay_full, tau, rate),
-                    )
+                    tlh = lag_response(tl, cl, h2, decay_half, tau, rate)
+                    tl1 = lag_response(tl, cl, h, decay_full, tau, rate)
                 e = cr - tr
-                if -band <= e <= band:
+                if e >= nband and e <= band:
                     trh, tr1 = cr - e * decay_half, cr - e * decay_full
                 else:
-                    trh, tr1 = (
-                        lag_response(tr, cr, h2, decay_half, tau, rate),
-                        lag_response(tr, cr, h, decay_full, tau, rate),
-                    )
-                k1v, k1l, k1r = rhs(v, wl, wr, tl, tr)
+                    trh = lag_response(tr, cr, h2, decay_half, tau, rate)
+                    tr1 = lag_response(tr, cr, h, decay_full, tau, rate)
+                tlh_j, trh_j = tlh * inv_j, trh * inv_j  # T/J at the half step, used by stages 2 and 3
+
+                # Stage 1 at (v, wl, wr), torques (tl, tr), from the forces already evaluated there.
+                k1l = r_over_j * fl - tl * inv_j
+                if wl <= 0.0 and k1l < 0.0:
+                    k1l = 0.0
+                k1r = r_over_j * fr - tr * inv_j
+                if wr <= 0.0 and k1r < 0.0:
+                    k1r = 0.0
+                k1v = (fl + fr + k_drag * vv) * neg_inv_mass
+
+                # Stage 2 at the half step along k1, torques (tlh, trh).
                 v2, wl2, wr2 = v + h2 * k1v, wl + h2 * k1l, wr + h2 * k1r
-                k2v, k2l, k2r = rhs(v2, wl2, wr2, tlh, trh)
+                vv = v2 * v2
+                fz = load_static - load_lift * vv
+                if fz < 0.0:
+                    fz = 0.0
+                ratio = r / v2
+                lam = 1.0 - wl2 * ratio
+                if lam >= 0.0:
+                    fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                else:
+                    fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                lam = 1.0 - wr2 * ratio
+                if lam >= 0.0:
+                    fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
+                else:
+                    fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
+                k2l = r_over_j * fl - tlh_j
+                if wl2 <= 0.0 and k2l < 0.0:
+                    k2l = 0.0
+                k2r = r_over_j * fr - trh_j
+                if wr2 <= 0.0 and k2r < 0.0:
+                    k2r = 0.0
+                k2v = (fl + fr + k_drag * vv) * neg_inv_mass
+
+                # Stage 3 at the half step along k2, torques (tlh, trh).
                 v3, wl3, wr3 = v + h2 * k2v, wl + h2 * k2l, wr + h2 * k2r
-                k3v, k3l, k3r = rhs(v3, wl3, wr3, tlh, trh)
+                vv = v3 * v3
+                fz = load_static - load_lift * vv
+                if fz < 0.0:
+                    fz = 0.0
+                ratio = r / v3
+                lam = 1.0 - wl3 * ratio
+                if lam >= 0.0:
+                    fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                else:
+                    fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                lam = 1.0 - wr3 * ratio
+                if lam >= 0.0:
+                    fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
+                else:
+                    fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
+                k3l = r_over_j * fl - tlh_j
+                if wl3 <= 0.0 and k3l < 0.0:
+                    k3l = 0.0
+                k3r = r_over_j * fr - trh_j
+                if wr3 <= 0.0 and k3r < 0.0:
+                    k3r = 0.0
+                k3v = (fl + fr + k_drag * vv) * neg_inv_mass
+
+                # Stage 4 at the full step along k3, torques (tl1, tr1).
                 v4, wl4, wr4 = v + h * k3v, wl + h * k3l, wr + h * k3r
-                k4v, k4l, k4r = rhs(v4, wl4, wr4, tl1, tr1)
+                vv = v4 * v4
+                fz = load_static - load_lift * vv
+                if fz < 0.0:
+                    fz = 0.0
+                ratio = r / v4
+                lam = 1.0 - wl4 * ratio
+                if lam >= 0.0:
+                    fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                else:
+                    fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                lam = 1.0 - wr4 * ratio
+                if lam >= 0.0:
+                    fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
+                else:
+                    fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
+                k4l = r_over_j * fl - tl1 * inv_j
+                if wl4 <= 0.0 and k4l < 0.0:
+                    k4l = 0.0
+                k4r = r_over_j * fr - tr1 * inv_j
+                if wr4 <= 0.0 and k4r < 0.0:
+                    k4r = 0.0
+                k4v = (fl + fr + k_drag * vv) * neg_inv_mass
+
                 x += h6 * (v + 2.0 * (v2 + v3) + v4)
-                al_ += h6 * (wl + 2.0 * (wl2 + wl3) + wl4)
-                ar_ += h6 * (wr + 2.0 * (wr2 + wr3) + wr4)
+                if track_angles:
+                    al_ += h6 * (wl + 2.0 * (wl2 + wl3) + wl4)
+                    ar_ += h6 * (wr + 2.0 * (wr2 + wr3) + wr4)
                 v += h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
                 wl += h6 * (k1l + 2.0 * (k2l + k3l) + k4l)
                 wr += h6 * (k1r + 2.0 * (k2r + k3r) + k4r)
@@ -499,28 +630,85 @@ class Plant:
                 if wr < 0.0:
                     wr = 0.0
                 tl, tr = tl1, tr1
-            finite = math.isfinite(x + v + wl + wr + al_ + ar_) and v > 0.0
+
+                # The evaluation at the new state (as _evaluate), keeping slip, friction and
+                # exp(-b2 |lambda|) for the step's outputs and sub-step count.
+                vv = v * v
+                fz = load_static - load_lift * vv
+                if fz < 0.0:
+                    fz = 0.0
+                ratio = r / v
+                sl = 1.0 - wl * ratio
+                if sl >= 0.0:
+                    el = exp(nl2 * sl)
+                    ml = l1 * (1.0 - el) - l3 * sl
+                else:
+                    el = exp(-(nl2 * sl))
+                    ml = l1 * (el - 1.0) - l3 * sl
+                sr = 1.0 - wr * ratio
+                if sr >= 0.0:
+                    er = exp(nq2 * sr)
+                    mr = q1 * (1.0 - er) - q3 * sr
+                else:
+                    er = exp(-(nq2 * sr))
+                    mr = q1 * (er - 1.0) - q3 * sr
+                fl, fr = ml * fz, mr * fz
         except (ZeroDivisionError, OverflowError):
-            finite = False
+            v = math.nan  # diverged: fails the test below
         self.substeps_taken += n
-        if not finite:
+        # Finite (NaN fails every comparison) and still rolling; else the last finite state is kept.
+        total = x + v + wl + wr + al_ + ar_
+        if not (v > 0.0 and total > -_INF and total < _INF):
             self._reason = REASON_DIVERGED
             return
         v_old, x_old = self._v, self._x
-        self._k += 1
+        k = self._k = self._k + 1
+        t = self._t = k * self.dt
         self._x, self._v = x, v
-        self._w = (wl, wr)
-        self._angle = (al_, ar_)
-        self._torque = (tl, tr)
-        if x >= self._next_start:
+        w = self._w = (wl, wr)
+        torque = self._torque = (tl, tr)
+        # The next step's measurement, drawn now (as _measure): every step draws once, measured or not.
+        sensor_measure = self._sensor_measure
+        if sensor_measure is None:
+            m = new_measurement(Measurement)  # Measurement(k, t, v, w, torque), see new_measurement
+            m.step = k
+            m.time = t
+            m.speed = v
+            m.wheel_rates = w
+            m.torques = torque
+            self._measurement = m
+        else:
+            if track_angles:
+                self._angle = (al_, ar_)
+            self._measurement = sensor_measure(k, t, v, self._angle, w, torque)
+        if x < self._next_start:
+            self._forces = (fl, fr, vv)
+            self._row = (t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment)
+            # _substep_count, inline.
+            b12l, b3l, b12r, b3r = self._slopes
+            slope_l = b12l * el - b3l
+            slope_r = b12r * er - b3r
+            if slope_l < 0.0:
+                slope_l = -slope_l
+            if slope_r < 0.0:
+                slope_r = -slope_r
+            stiff = self._stiffness_gain * fz * (slope_l if slope_l >= slope_r else slope_r) / v
+            if stiff <= 1.0:
+                self._n_sub = 1
+            else:
+                n = math.ceil(stiff)
+                self._n_sub = n if n < self._max_substeps else self._max_substeps
+        else:
+            # Rare (once per transition): the segment under the start of the next step, and the
+            # evaluation again with its curves.
             seg = self._segment
             while seg + 1 < len(self._starts) and x >= self._starts[seg + 1]:
                 seg += 1
             self._enter_segment(seg)
-        self._refresh()
+            self._evaluate()
         if v <= self._stop_speed:
             self._finish_at_stop(v_old, x_old)
-        elif self._k >= self._max_steps:
+        elif k >= self._max_steps:
             self._reason = REASON_MAX_TIME
 
     def _finish_at_stop(self, v_old: float, x_old: float) -> None:

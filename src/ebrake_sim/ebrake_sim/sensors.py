@@ -72,6 +72,12 @@ class Measurement:
     torques: tuple[float, float]
 
 
+new_measurement = object.__new__
+"""``new_measurement(Measurement)`` and the five field assignments build the same object as
+``Measurement(...)`` (whose generated ``__init__`` does nothing else) at a third of the cost of
+calling the class, which goes through C to a separate Python frame; the per-step paths use it."""
+
+
 class Sensors:
     """Turns the true state of each step into a :class:`Measurement`.
 
@@ -89,8 +95,10 @@ class Sensors:
         self.params = params
         self.enabled = enabled
         self._dt = dt
-        self._sigma = (params.speed_noise, params.wheel_rate_noise, params.wheel_rate_noise,
-                       params.torque_noise, params.torque_noise)  # fmt: skip
+        # Standard deviations of the five noisy channels (speed, rate L, R, torque L, R), as a row that
+        # scales a whole block of standard normals at once (numpy's float64 product is Python's).
+        self._sigma = np.array([params.speed_noise, params.wheel_rate_noise, params.wheel_rate_noise,
+                                params.torque_noise, params.torque_noise])  # fmt: skip
         self._counts_per_rad = params.encoder_counts / (2.0 * math.pi)
         self._rate_per_count = 0.0 if params.encoder_counts == 0 else 1.0 / (self._counts_per_rad * dt)
         self.reset(0, (0.0, 0.0), (0.0, 0.0))
@@ -109,18 +117,16 @@ class Sensors:
         """
         self._rng = np.random.default_rng(seed)
         self._noise: list[list[float]] = []
-        self._next = 0
+        self._next = NOISE_BLOCK  # the first measurement draws the first block
         self._counts = [
             math.floor((a - w * self._dt) * self._counts_per_rad) for a, w in zip(angles, rates, strict=True)
         ]
 
-    def _draw(self) -> list[float]:
-        if self._next == len(self._noise):
-            self._noise = self._rng.standard_normal((NOISE_BLOCK, 5)).tolist()
-            self._next = 0
-        row = self._noise[self._next]
-        self._next += 1
-        return row
+    def _refill(self) -> None:
+        """Draw the next block of noise, already scaled (row: sigma_i z_i of the five channels)."""
+        # A block at a time: one generator call and one scaling per NOISE_BLOCK steps, not per step.
+        self._noise = (self._rng.standard_normal((NOISE_BLOCK, 5)) * self._sigma).tolist()
+        self._next = 0
 
     def measure(
         self, step: int, time: float, speed: float, angles: tuple[float, float], rates: tuple[float, float],
@@ -135,19 +141,23 @@ class Sensors:
             return Measurement(step, time, speed, rates, torques)
         wl, wr = rates
         if self._rate_per_count:
-            counts = [math.floor(a * self._counts_per_rad) for a in angles]
-            wl = (counts[0] - self._counts[0]) * self._rate_per_count
-            wr = (counts[1] - self._counts[1]) * self._rate_per_count
-            self._counts = counts
-        z = self._draw()
-        s = self._sigma
-        return Measurement(
-            step,
-            time,
-            speed + s[0] * z[0],
-            (wl + s[1] * z[1], wr + s[2] * z[2]),
-            (torques[0] + s[3] * z[3], torques[1] + s[4] * z[4]),
-        )
+            left = math.floor(angles[0] * self._counts_per_rad)
+            right = math.floor(angles[1] * self._counts_per_rad)
+            wl = (left - self._counts[0]) * self._rate_per_count
+            wr = (right - self._counts[1]) * self._rate_per_count
+            self._counts = [left, right]
+        if self._next == NOISE_BLOCK:
+            self._refill()
+        i = self._next
+        self._next = i + 1
+        noise = self._noise[i]
+        m = new_measurement(Measurement)  # Measurement(step, time, ...), see new_measurement
+        m.step = step
+        m.time = time
+        m.speed = speed + noise[0]
+        m.wheel_rates = (wl + noise[1], wr + noise[2])
+        m.torques = (torques[0] + noise[3], torques[1] + noise[4])
+        return m
 
 
 def load_sensors(path: str | Path | None = None) -> SensorParams:
