@@ -56,6 +56,8 @@ from ebrake_sim.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
     StepClock,
+    checked_speed,
+    checked_wheels,
     declare_limits,
     guard_parameters,
     rate_descriptor,
@@ -245,32 +247,17 @@ class ControllerNode(Node):
         pending, usable = self._accept(SPEED, msg)
         if pending is None:
             return
-        speed = math.nan
-        if usable:
-            speed = msg.speed
-            why = self._limits.speed(speed)
-            if why is not None:
-                self.guard.reject(SPEED, "speed", speed, why, msg.step)
-                speed = math.nan
+        speed = checked_speed(self.guard, self._limits, SPEED, msg) if usable else math.nan
         pending.speed, pending.have_speed = speed, True
 
     def _on_wheels(self, msg: WheelStates) -> None:
         pending, usable = self._accept(WHEELS, msg)
         if pending is None:
             return
-        rates, torques = [math.nan, math.nan], [math.nan, math.nan]
-        if usable:
-            limits = self._limits
-            for i in (0, 1):
-                w, tq = float(msg.angular_rate[i]), float(msg.brake_torque[i])
-                if (why := limits.wheel_rate(w)) is not None:
-                    self.guard.reject(WHEELS, f"angular_rate[{i}]", w, why, msg.step)
-                    w = math.nan
-                if (why := limits.torque(tq)) is not None:
-                    self.guard.reject(WHEELS, f"brake_torque[{i}]", tq, why, msg.step)
-                    tq = math.nan
-                rates[i], torques[i] = w, tq
-        pending.rates, pending.torques = (rates[0], rates[1]), (torques[0], torques[1])
+        nan_pair = (math.nan, math.nan)
+        pending.rates, pending.torques = (
+            checked_wheels(self.guard, self._limits, WHEELS, msg) if usable else (nan_pair, nan_pair)
+        )
         pending.have_wheels = True
 
     def _on_estimate(self, msg: FrictionEstimate) -> None:

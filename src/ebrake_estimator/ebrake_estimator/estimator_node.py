@@ -45,6 +45,8 @@ from ebrake_sim.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
     StepClock,
+    checked_speed,
+    checked_wheels,
     declare_limits,
     guard_parameters,
     rate_descriptor,
@@ -185,31 +187,14 @@ class EstimatorNode(Node):
         part, usable = self._accept(SPEED, msg)
         if part is None:
             return
-        speed = math.nan
-        if usable:
-            speed = msg.speed
-            if (why := self._limits.speed(speed)) is not None:
-                self.guard.reject(SPEED, "speed", speed, why, msg.step)
-                speed = math.nan
-        part[0] = speed
+        part[0] = checked_speed(self.guard, self._limits, SPEED, msg) if usable else math.nan
 
     def _on_wheels(self, msg: WheelStates) -> None:
         part, usable = self._accept(WHEELS, msg)
         if part is None:
             return
-        rates, torques = [math.nan, math.nan], [math.nan, math.nan]
-        if usable:
-            limits = self._limits
-            for i in (0, 1):
-                w, tq = float(msg.angular_rate[i]), float(msg.brake_torque[i])
-                if (why := limits.wheel_rate(w)) is not None:
-                    self.guard.reject(WHEELS, f"angular_rate[{i}]", w, why, msg.step)
-                    w = math.nan
-                if (why := limits.torque(tq)) is not None:
-                    self.guard.reject(WHEELS, f"brake_torque[{i}]", tq, why, msg.step)
-                    tq = math.nan
-                rates[i], torques[i] = w, tq
-        part[1] = ((rates[0], rates[1]), (torques[0], torques[1]))
+        nan_pair = (math.nan, math.nan)
+        part[1] = checked_wheels(self.guard, self._limits, WHEELS, msg) if usable else (nan_pair, nan_pair)
 
     def _feed(self) -> None:
         """Feed the open steps in order: complete ones, and those whose missing part can no longer come.

@@ -217,6 +217,32 @@ class MeasurementLimits:
         return _range_problem(value, self.min_torque, self.max_torque, "N m")
 
 
+def checked_speed(guard: InputGuard, limits: MeasurementLimits, topic: str, msg) -> float:
+    """The ground speed of a GroundSpeed message, NaN (rejected and counted by ``guard``) when implausible."""
+    speed = msg.speed
+    if (why := limits.speed(speed)) is not None:
+        guard.reject(topic, "speed", speed, why, msg.step)
+        return math.nan
+    return speed
+
+
+def checked_wheels(
+    guard: InputGuard, limits: MeasurementLimits, topic: str, msg
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Wheel rates (rad/s) and torques (N m) of a WheelStates message; implausible values NaN, rejected, counted."""
+    rates, torques = [math.nan, math.nan], [math.nan, math.nan]
+    for i in (0, 1):
+        w, tq = float(msg.angular_rate[i]), float(msg.brake_torque[i])
+        if (why := limits.wheel_rate(w)) is not None:
+            guard.reject(topic, f"angular_rate[{i}]", w, why, msg.step)
+            w = math.nan
+        if (why := limits.torque(tq)) is not None:
+            guard.reject(topic, f"brake_torque[{i}]", tq, why, msg.step)
+            tq = math.nan
+        rates[i], torques[i] = w, tq
+    return (rates[0], rates[1]), (torques[0], torques[1])
+
+
 def _range_problem(value: float, low: float, high: float, unit: str) -> str | None:
     if low <= value <= high:  # False for NaN
         return None
