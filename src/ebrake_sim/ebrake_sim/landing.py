@@ -56,10 +56,9 @@ MEASURED_COLUMNS = ("speed", "wheel_rate_l", "wheel_rate_r", "torque_l", "torque
 _TRUTH_END = len(TRUTH_COLUMNS)
 _MEASURED_END = _TRUTH_END + len(MEASURED_COLUMNS)
 _ROW_WIDTH = _MEASURED_END + 2
-_pack_truth = struct.Struct(f"{_TRUTH_END}d").pack  # the plant's row as is
-_pack_measured = struct.Struct(f"{_MEASURED_END - _TRUTH_END}d").pack
-_pack_command = struct.Struct("2d").pack
-_pack_measured_and_command = struct.Struct(f"{_ROW_WIDTH - _TRUTH_END}d").pack
+_pack_row = struct.Struct(f"{_ROW_WIDTH}d").pack
+_pack_observed = struct.Struct(f"{_MEASURED_END}d").pack  # truth and measurement: before_step
+_pack_command = struct.Struct("2d").pack  # after_step
 
 
 @dataclass(frozen=True)
@@ -205,9 +204,8 @@ class LandingRecorder:
     def before_step(self, measurement: Measurement) -> None:
         """Record the truth and ``measurement`` of the current step (call before ``plant.step``)."""
         rates, torques = measurement.wheel_rates, measurement.torques
-        self._observed = _pack_truth(*self.plant.record()) + _pack_measured(
-            measurement.speed, rates[0], rates[1], torques[0], torques[1]
-        )
+        measured = (measurement.speed, rates[0], rates[1], torques[0], torques[1])
+        self._observed = _pack_observed(*(self.plant.record() + measured))
 
     def after_step(self) -> None:
         """Record the command that the step just taken applied."""
@@ -221,8 +219,8 @@ class LandingRecorder:
         simulator's cost, and each method call or property per step would add 1-2 % to it.
         """
         plant = self.plant
-        step, law, append = plant.step, _direct_call(torque_law), self._rows.append
-        pack_truth, pack_rest = _pack_truth, _pack_measured_and_command
+        step, law, append, pack = plant.step, _direct_call(torque_law), self._rows.append, _pack_row
+        plant.measure()  # the first; each step draws the next
         while not plant._reason:
             m = plant._measurement  # plant.measure()
             truth = plant._row  # plant.record()
@@ -235,7 +233,7 @@ class LandingRecorder:
                 raise ValueError(f"torque_law at step {m.step} (t = {m.time:.6f} s): {exc}") from None
             applied = plant._command  # plant.command
             rest = (speed, rates[0], rates[1], torques[0], torques[1], applied[0], applied[1])
-            append(pack_truth(*truth) + pack_rest(*rest))
+            append(pack(*(truth + rest)))
 
     def result(self) -> LandingResult:
         """The recorded roll; adds the final state's row (without command) unless the roll diverged."""

@@ -199,9 +199,9 @@ class Plant:
         "_segments", "_starts", "_optimum", "_segment_curves", "_segment_slopes",
         "_substep_cache", "_one_substep", "_sensors", "_sensor_measure", "_track_angles",
         # state of the current step
-        "substeps_taken", "_k", "_t", "_x", "_v", "_w", "_angle", "_torque", "_command", "_reason",
+        "substeps_taken", "_k", "_t", "_state", "_angle", "_command", "_reason",
         "_stop_distance", "_stop_time", "_segment", "_next_start", "_curves", "_slopes",
-        "_forces", "_row", "_n_sub", "_measurement",
+        "_row", "_n_sub", "_measurement",
     )  # fmt: skip
 
     def __init__(
@@ -234,9 +234,8 @@ class Plant:
         self._segment_slopes = [(l.b1 * l.b2, l.b3, r.b1 * r.b2, r.b3) for l, r in curves]  # noqa: E741
         a, act = self.aircraft, self.config.actuator
         # The constants of a step, one tuple to unpack. The actuator: T_max, tau, R and the band
-        # -R tau <= c - T <= R tau in which it is a plain lag. Eqs. (1)-(3): F_z = Q_g M g - Q_g K_P v^2 and
-        # 1 / M, r / J, 1 / J are the forms the right-hand side has always used, so the trajectory is
-        # bit-identical to former versions; multiplying by -1/M instead of negating is exact.
+        # -R tau <= c - T <= R tau in which it is a plain lag. Eqs. (1)-(3): r, Q_g M g and Q_g K_P
+        # (F_z = Q_g M g - Q_g K_P v^2), K_D.
         self._step_constants = (
             act.max_torque,
             act.time_constant,
@@ -244,16 +243,13 @@ class Plant:
             act.rate_limit * act.time_constant,
             -(act.rate_limit * act.time_constant),
             a.wheel_radius,
-            a.wheel_radius / a.wheel_inertia,
-            1.0 / a.wheel_inertia,
-            -(1.0 / a.mass),
             a.load_share * a.mass * a.gravity,
             a.load_share * a.lift_coefficient,
             a.drag_coefficient,
         )
         # rho dt / stiffness_step = gain * F_z |dmu/dlambda| / v (module docstring)
         self._stiffness_gain = a.wheel_radius**2 * self.dt / (a.wheel_inertia * self.config.stiffness_step)
-        self._substep_cache: dict[int, tuple[float, float, float, float, float]] = {}
+        self._substep_cache: dict[int, tuple[float, ...]] = {}
         self._one_substep = self._substeps(1)
         self._sensors = Sensors(self.config.sensors, self.dt, self.config.sensor_noise)
         # Ideal sensors report the truth: the plant builds that measurement itself (Sensors.measure
@@ -278,11 +274,10 @@ class Plant:
         t0 = self.config.initial_torque
         self._k = 0
         self._t = 0 * self.dt
-        self._x = 0.0
-        self._v = v0
-        self._w = (w0, w0)
+        # (x, v, w_L, w_R, T_L, T_R) and the tire forces F_x,L, F_x,R and v^2 there (set by _evaluate):
+        # one tuple, as the step reads and writes it at once.
+        self._state = (0.0, v0, w0, w0, t0, t0, math.nan, math.nan, math.nan)
         self._angle = (0.0, 0.0)
-        self._torque = (t0, t0)
         self._command = (t0, t0)
         self._reason = ""
         self._stop_distance = math.nan
@@ -291,7 +286,9 @@ class Plant:
         self._sensors.reset(self.seed, (0.0, 0.0), (w0, w0))
         self._enter_segment(0)
         self._evaluate()
-        self._measure()
+        # Drawn by the first measure() or step(), not here: a plant is often reset twice before it
+        # rolls (at construction, then with the run's seed), and a draw may fetch a block of noise.
+        self._measurement = None
 
     @property
     def step_index(self) -> int:
@@ -306,7 +303,7 @@ class Plant:
     @property
     def position(self) -> float:
         """Distance rolled at the current step, m."""
-        return self._x
+        return self._state[0]
 
     @property
     def segment(self) -> int:
@@ -351,10 +348,9 @@ class Plant:
         The same arithmetic as the end of each sub-step in :meth:`step` (which does it inline); needed
         at touchdown and when a step enters a new segment, whose curves the step did not use.
         """
-        _, _, _, _, _, r, _, _, _, load_static, load_lift, _ = self._step_constants
+        _, _, _, _, _, r, load_static, load_lift, _ = self._step_constants
         l1, nl2, l3, q1, nq2, q3 = self._curves
-        v = self._v
-        wl, wr = self._w
+        x, v, wl, wr, tl, tr, _, _, _ = self._state
         vv = v * v
         fz = load_static - load_lift * vv
         if fz < 0.0:
@@ -374,8 +370,8 @@ class Plant:
         else:
             er = math.exp(-(nq2 * sr))
             mr = q1 * (er - 1.0) - q3 * sr
-        self._forces = (ml * fz, mr * fz, vv)
-        self._row = (self._t, self._x, v, wl, wr, sl, sr, ml, mr, fz, self._torque[0], self._torque[1], self._segment)
+        self._state = (x, v, wl, wr, tl, tr, ml * fz, mr * fz, vv)
+        self._row = (self._t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment)
         self._n_sub = self._substep_count(el, er, fz, v)
 
     def _substep_count(self, el: float, er: float, fz: float, v: float) -> int:
@@ -396,34 +392,40 @@ class Plant:
 
     def measure(self) -> Measurement:
         """What the sensors report at the current step (drawn once per step, then cached)."""
-        return self._measurement
+        m = self._measurement
+        if m is None:
+            m = self._measure()
+        return m
 
-    def _measure(self) -> None:
-        """Draw the measurement of the current step (exactly once per step: the noise stream and the
-        encoder advance with it; step() does the same inline)."""
+    def _measure(self) -> Measurement:
+        """Draw the measurement of the current step, exactly once per step: the noise stream and the
+        encoder advance with it. Steps after the first draw the next one at their end, inline."""
+        _, v, wl, wr, tl, tr, _, _, _ = self._state
         sensor_measure = self._sensor_measure
         if sensor_measure is None:
-            self._measurement = Measurement(self._k, self._t, self._v, self._w, self._torque)
+            m = Measurement(self._k, self._t, v, (wl, wr), (tl, tr))
         else:
-            self._measurement = sensor_measure(self._k, self._t, self._v, self._angle, self._w, self._torque)
+            m = sensor_measure(self._k, self._t, v, self._angle, (wl, wr), (tl, tr))
+        self._measurement = m
+        return m
 
     def truth(self) -> Truth:
         """Ground truth at the current step."""
-        _, x, v, _, _, sl, sr, ml, mr, fz, _, _, seg = self._row
+        _, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, seg = self._row
         lam_opt, mu_opt = self._optimum[seg]
         return Truth(
             step=self._k,
             time=self._t,
             position=x,
             speed=v,
-            wheel_rates=self._w,
+            wheel_rates=(wl, wr),
             surfaces=self._segments[seg].surfaces,
             optimal_slip=lam_opt,
             peak_friction=mu_opt,
             slip=(sl, sr),
             friction=(ml, mr),
             normal_load=(fz, fz),
-            torques=self._torque,
+            torques=(tl, tr),
         )
 
     def record(self) -> tuple:
@@ -450,18 +452,30 @@ class Plant:
             )
         return left, right
 
-    def _substeps(self, n: int) -> tuple[float, float, float, float, float]:
-        """h, h/2, h/6 and the actuator decays exp(-h/(2 tau)), exp(-h/tau) of ``n`` sub-steps (cached)."""
+    def _substeps(self, n: int) -> tuple[float, ...]:
+        """The constants of ``n`` sub-steps of h = dt / n (cached).
+
+        h, h/2, h/6; the actuator decays exp(-h/(2 tau)), exp(-h/tau); h/J, h/(2J), h/(6J) (for
+        J dw/dt) and -h/M, -h/(2M), -h/(6M) (for -M dv/dt).
+        """
         sub = self._substep_cache.get(n)
         if sub is None:
             tau = self.config.actuator.time_constant
+            inv_j, neg_inv_mass = 1.0 / self.aircraft.wheel_inertia, -1.0 / self.aircraft.mass
             h = self.dt / n
+            h2, h6 = h / 2.0, h / 6.0
             sub = self._substep_cache[n] = (
                 h,
-                h / 2.0,
-                h / 6.0,
+                h2,
+                h6,
                 math.exp(-h / (2.0 * tau)),
                 math.exp(-h / tau),
+                h * inv_j,
+                h2 * inv_j,
+                h6 * inv_j,
+                h * neg_inv_mass,
+                h2 * neg_inv_mass,
+                h6 * neg_inv_mass,
             )
         return sub
 
@@ -486,33 +500,35 @@ class Plant:
         # (Comparisons written out, not chained: CPython 3.11 specializes only a comparison followed by a jump.)
         if not (left >= 0.0 and left < _INF and right >= 0.0 and right < _INF):
             self.check_command(command)
+        if self._measurement is None:
+            self._measure()  # the noise stream and the encoder advance once per step, measured or not
         self._command = (left, right)
-        tmax, tau, rate, band, nband, r, r_over_j, inv_j, neg_inv_mass, load_static, load_lift, k_drag = (
-            self._step_constants
-        )
+        tmax, tau, rate, band, nband, r, load_static, load_lift, k_drag = self._step_constants
         cl = left if left < tmax else tmax
         cr = right if right < tmax else tmax
         n = self._n_sub
-        h, h2, h6, decay_half, decay_full = self._one_substep if n == 1 else self._substeps(n)
+        h, h2, h6, decay_half, decay_full, hj, h2j, h6j, hm, h2m, h6m = (
+            self._one_substep if n == 1 else self._substeps(n)
+        )
         # Everything below is the simulator's cost: every name is a local, and the right-hand side
         # (eqs. 1-4) is written out where it is evaluated instead of called, saving a call and a
         # tuple per evaluation. The four evaluations of a sub-step are the stages 2, 3, 4 and the
         # evaluation at the new state, whose tire forces are stage 1 of the next sub-step (or step)
         # and, after the last sub-step, the step's slip, friction and load for truth() and record().
-        # Each evaluation at (v, w_L, w_R) is:
+        # Each evaluation at (v, w_L, w_R) gives:
         #   F_z = max(0, Q_g M g - Q_g K_P v^2);  lambda_i = 1 - w_i r / v;
-        #   F_x,i = mu_i(lambda_i) F_z, mu odd in lambda;  dw_i = (r F_x,i - T_i) / J, >= 0 at w_i <= 0;
-        #   dv = -(F_x,L + F_x,R + K_D v^2) / M.
-        # The arithmetic is operation for operation that of the former `rhs` function (the
-        # trajectory is bit-identical to it).
+        #   F_x,i = mu_i(lambda_i) F_z, mu odd in lambda;
+        #   the net wheel torques q_i = r F_x,i - T_i = J dw_i/dt, >= 0 at w_i <= 0 (a brake cannot
+        #   drive the wheel backwards); the retarding force p = F_x,L + F_x,R + K_D v^2 = -M dv/dt.
+        # 1/J and -1/M are folded into the step sizes (hj = h/J, hm = -h/M, ...), which saves ten
+        # multiplications per sub-step and changes the result by floating-point reassociation only.
         l1, nl2, l3, q1, nq2, q3 = self._curves
         exp = math.exp
         track_angles = self._track_angles
-        x, v = self._x, self._v
-        wl, wr = self._w
+        # The state, and the tire forces and v^2 there, evaluated at the end of the last step.
+        x, v, wl, wr, tl, tr, fl, fr, vv = self._state
+        x_old, v_old = x, v
         al_, ar_ = self._angle
-        tl, tr = self._torque
-        fl, fr, vv = self._forces  # tire forces and v^2 at the state, evaluated at the end of the last step
         remaining = n  # a countdown: cheaper than creating a range per step for the usual n = 1
         try:
             while remaining:
@@ -531,19 +547,18 @@ class Plant:
                 else:
                     trh = lag_response(tr, cr, h2, decay_half, tau, rate)
                     tr1 = lag_response(tr, cr, h, decay_full, tau, rate)
-                tlh_j, trh_j = tlh * inv_j, trh * inv_j  # T/J at the half step, used by stages 2 and 3
 
                 # Stage 1 at (v, wl, wr), torques (tl, tr), from the forces already evaluated there.
-                k1l = r_over_j * fl - tl * inv_j
-                if wl <= 0.0 and k1l < 0.0:
-                    k1l = 0.0
-                k1r = r_over_j * fr - tr * inv_j
-                if wr <= 0.0 and k1r < 0.0:
-                    k1r = 0.0
-                k1v = (fl + fr + k_drag * vv) * neg_inv_mass
+                q1l = r * fl - tl
+                if wl <= 0.0 and q1l < 0.0:
+                    q1l = 0.0
+                q1r = r * fr - tr
+                if wr <= 0.0 and q1r < 0.0:
+                    q1r = 0.0
+                p1 = fl + fr + k_drag * vv
 
-                # Stage 2 at the half step along k1, torques (tlh, trh).
-                v2, wl2, wr2 = v + h2 * k1v, wl + h2 * k1l, wr + h2 * k1r
+                # Stage 2 at the half step along stage 1, torques (tlh, trh).
+                v2, wl2, wr2 = v + h2m * p1, wl + h2j * q1l, wr + h2j * q1r
                 vv = v2 * v2
                 fz = load_static - load_lift * vv
                 if fz < 0.0:
@@ -559,16 +574,16 @@ class Plant:
                     fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
                 else:
                     fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
-                k2l = r_over_j * fl - tlh_j
-                if wl2 <= 0.0 and k2l < 0.0:
-                    k2l = 0.0
-                k2r = r_over_j * fr - trh_j
-                if wr2 <= 0.0 and k2r < 0.0:
-                    k2r = 0.0
-                k2v = (fl + fr + k_drag * vv) * neg_inv_mass
+                q2l = r * fl - tlh
+                if wl2 <= 0.0 and q2l < 0.0:
+                    q2l = 0.0
+                q2r = r * fr - trh
+                if wr2 <= 0.0 and q2r < 0.0:
+                    q2r = 0.0
+                p2 = fl + fr + k_drag * vv
 
-                # Stage 3 at the half step along k2, torques (tlh, trh).
-                v3, wl3, wr3 = v + h2 * k2v, wl + h2 * k2l, wr + h2 * k2r
+                # Stage 3 at the half step along stage 2, torques (tlh, trh).
+                v3, wl3, wr3 = v + h2m * p2, wl + h2j * q2l, wr + h2j * q2r
                 vv = v3 * v3
                 fz = load_static - load_lift * vv
                 if fz < 0.0:
@@ -584,16 +599,16 @@ class Plant:
                     fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
                 else:
                     fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
-                k3l = r_over_j * fl - tlh_j
-                if wl3 <= 0.0 and k3l < 0.0:
-                    k3l = 0.0
-                k3r = r_over_j * fr - trh_j
-                if wr3 <= 0.0 and k3r < 0.0:
-                    k3r = 0.0
-                k3v = (fl + fr + k_drag * vv) * neg_inv_mass
+                q3l = r * fl - tlh
+                if wl3 <= 0.0 and q3l < 0.0:
+                    q3l = 0.0
+                q3r = r * fr - trh
+                if wr3 <= 0.0 and q3r < 0.0:
+                    q3r = 0.0
+                p3 = fl + fr + k_drag * vv
 
-                # Stage 4 at the full step along k3, torques (tl1, tr1).
-                v4, wl4, wr4 = v + h * k3v, wl + h * k3l, wr + h * k3r
+                # Stage 4 at the full step along stage 3, torques (tl1, tr1).
+                v4, wl4, wr4 = v + hm * p3, wl + hj * q3l, wr + hj * q3r
                 vv = v4 * v4
                 fz = load_static - load_lift * vv
                 if fz < 0.0:
@@ -609,21 +624,21 @@ class Plant:
                     fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
                 else:
                     fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
-                k4l = r_over_j * fl - tl1 * inv_j
-                if wl4 <= 0.0 and k4l < 0.0:
-                    k4l = 0.0
-                k4r = r_over_j * fr - tr1 * inv_j
-                if wr4 <= 0.0 and k4r < 0.0:
-                    k4r = 0.0
-                k4v = (fl + fr + k_drag * vv) * neg_inv_mass
+                q4l = r * fl - tl1
+                if wl4 <= 0.0 and q4l < 0.0:
+                    q4l = 0.0
+                q4r = r * fr - tr1
+                if wr4 <= 0.0 and q4r < 0.0:
+                    q4r = 0.0
+                p4 = fl + fr + k_drag * vv
 
                 x += h6 * (v + 2.0 * (v2 + v3) + v4)
                 if track_angles:
                     al_ += h6 * (wl + 2.0 * (wl2 + wl3) + wl4)
                     ar_ += h6 * (wr + 2.0 * (wr2 + wr3) + wr4)
-                v += h6 * (k1v + 2.0 * (k2v + k3v) + k4v)
-                wl += h6 * (k1l + 2.0 * (k2l + k3l) + k4l)
-                wr += h6 * (k1r + 2.0 * (k2r + k3r) + k4r)
+                v += h6m * (p1 + 2.0 * (p2 + p3) + p4)
+                wl += h6j * (q1l + 2.0 * (q2l + q3l) + q4l)
+                wr += h6j * (q1r + 2.0 * (q2r + q3r) + q4r)
                 # A stage may overshoot a stopping wheel slightly below zero; the brake holds it at 0.
                 if wl < 0.0:
                     wl = 0.0
@@ -657,16 +672,16 @@ class Plant:
             v = math.nan  # diverged: fails the test below
         self.substeps_taken += n
         # Finite (NaN fails every comparison) and still rolling; else the last finite state is kept.
-        total = x + v + wl + wr + al_ + ar_
+        total = x + v + wl + wr
+        if track_angles:
+            total += al_ + ar_
         if not (v > 0.0 and total > -_INF and total < _INF):
             self._reason = REASON_DIVERGED
             return
-        v_old, x_old = self._v, self._x
         k = self._k = self._k + 1
         t = self._t = k * self.dt
-        self._x, self._v = x, v
-        w = self._w = (wl, wr)
-        torque = self._torque = (tl, tr)
+        self._state = (x, v, wl, wr, tl, tr, fl, fr, vv)
+        w, torque = (wl, wr), (tl, tr)
         # The next step's measurement, drawn now (as _measure): every step draws once, measured or not.
         sensor_measure = self._sensor_measure
         if sensor_measure is None:
@@ -682,7 +697,6 @@ class Plant:
                 self._angle = (al_, ar_)
             self._measurement = sensor_measure(k, t, v, self._angle, w, torque)
         if x < self._next_start:
-            self._forces = (fl, fr, vv)
             self._row = (t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment)
             # _substep_count, inline.
             b12l, b3l, b12r, b3r = self._slopes
@@ -716,7 +730,8 @@ class Plant:
 
         Linear in v and cubic Hermite in x (slopes v_old, v): both exact at constant deceleration.
         """
-        dt, v, x, stop = self.dt, self._v, self._x, self.config.stop_speed
+        dt, stop = self.dt, self.config.stop_speed
+        x, v = self._state[:2]
         s = (v_old - stop) / (v_old - v) if v_old > v else 1.0
         s2, s3 = s * s, s * s * s
         self._stop_distance = (

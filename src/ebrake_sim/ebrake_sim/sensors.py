@@ -116,7 +116,7 @@ class Sensors:
             Wheel rates at step 0, rad/s; the encoder's previous count assumes this rate before step 0.
         """
         self._rng = np.random.default_rng(seed)
-        self._noise: list[list[float]] = []
+        self._noise: list[tuple[float, ...]] = []
         self._next = NOISE_BLOCK  # the first measurement draws the first block
         self._counts = [
             math.floor((a - w * self._dt) * self._counts_per_rad) for a, w in zip(angles, rates, strict=True)
@@ -124,8 +124,10 @@ class Sensors:
 
     def _refill(self) -> None:
         """Draw the next block of noise, already scaled (row: sigma_i z_i of the five channels)."""
-        # A block at a time: one generator call and one scaling per NOISE_BLOCK steps, not per step.
-        self._noise = (self._rng.standard_normal((NOISE_BLOCK, 5)) * self._sigma).tolist()
+        # A block at a time: one generator call and one scaling per NOISE_BLOCK steps, not per step;
+        # rows as tuples via the columns (half the cost of converting row by row to lists).
+        block = self._rng.standard_normal((NOISE_BLOCK, 5)) * self._sigma
+        self._noise = list(zip(*block.T.tolist(), strict=True))
         self._next = 0
 
     def measure(
