@@ -37,6 +37,8 @@ for package in ("ebrake_sim", "ebrake_estimator", "ebrake_controller"):
     if str(ROOT / "src" / package) not in sys.path:
         sys.path.insert(0, str(ROOT / "src" / package))
 
+from campaign import TABLE_I  # noqa: E402
+
 from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.metrics import MetricSettings, RunMetrics, compute_metrics  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
@@ -47,8 +49,6 @@ from ebrake_sim.aircraft import load_aircraft  # noqa: E402
 from ebrake_sim.plant import LandingConfig  # noqa: E402
 from ebrake_sim.runway import Scenario, load_scenario  # noqa: E402
 
-TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
-"""Table I of Crocetti et al. 2021, in the table's order."""
 POLICIES = ("mlp", "uncertainty_aware", "oracle")
 DEFAULT_FAST = ("0.01:100000", "0.005:400000")
 """Faster actuators tried by default, as time_constant [s]:rate_limit [N m/s]."""

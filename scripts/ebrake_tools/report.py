@@ -15,6 +15,8 @@ import matplotlib
 matplotlib.use("Agg")  # reports are files; no display is needed or assumed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from ebrake_controller.closed_loop import ClosedLoopResult  # noqa: E402
 from ebrake_controller.metrics import RunMetrics, compute_metrics  # noqa: E402
@@ -38,11 +40,21 @@ METRIC_UNITS = {
 }
 
 
-def _surface_changes(result: ClosedLoopResult, ax) -> None:
+def _surface_changes(result: ClosedLoopResult, ax: Axes) -> None:
     land = result.landing
     surface = land.surface[:, WHEEL]
     for k in np.flatnonzero(surface[1:] != surface[:-1]) + 1:
         ax.axvline(land.time[k], color="0.5", lw=0.8, ls=":")
+
+
+def _finish(fig: Figure, axes: tuple[Axes, ...], result: ClosedLoopResult, path: Path) -> None:
+    """Surface changes and grid on every panel, then write ``path`` and free the figure."""
+    for ax in axes:
+        _surface_changes(result, ax)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def plot_estimate(result: ClosedLoopResult, path: Path) -> None:
@@ -60,12 +72,7 @@ def plot_estimate(result: ClosedLoopResult, path: Path) -> None:
     top.set_title(f"{land.scenario}: optimal slip, policy {result.policy}")
     bottom.set_ylabel("$\\sigma / \\hat\\lambda^*$ (1)")
     bottom.set_xlabel("time since touchdown (s)")
-    for ax in (top, bottom):
-        _surface_changes(result, ax)
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _finish(fig, (top, bottom), result, path)
 
 
 def plot_slip_friction(result: ClosedLoopResult, path: Path) -> None:
@@ -82,12 +89,7 @@ def plot_slip_friction(result: ClosedLoopResult, path: Path) -> None:
     bottom.set_ylabel("friction (1)")
     bottom.set_xlabel("time since touchdown (s)")
     bottom.legend(loc="upper right", fontsize=8)
-    for ax in (top, bottom):
-        _surface_changes(result, ax)
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _finish(fig, (top, bottom), result, path)
 
 
 def plot_speed_distance(result: ClosedLoopResult, path: Path) -> None:
@@ -95,19 +97,14 @@ def plot_speed_distance(result: ClosedLoopResult, path: Path) -> None:
     land = result.landing
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
     top.plot(land.time, land.speed, "k", lw=1.2, label="ground speed")
-    radius = np.divide(land.speed, land.wheel_rate[:, WHEEL] * (1 - land.slip[:, WHEEL]) + 1e-12)
-    top.plot(land.time, land.wheel_rate[:, WHEEL] * np.nanmedian(radius), lw=0.8, label="wheel speed r$\\omega$ (left)")
+    # r omega = v (1 - lambda) by the definition of slip, with the plant's true slip.
+    top.plot(land.time, land.speed * (1.0 - land.slip[:, WHEEL]), lw=0.8, label="wheel speed r$\\omega$ (left)")
     top.set_ylabel("speed (m/s)")
     top.legend(loc="upper right", fontsize=8)
     bottom.plot(land.time, land.position, "k", lw=1.2)
     bottom.set_ylabel("distance (m)")
     bottom.set_xlabel("time since touchdown (s)")
-    for ax in (top, bottom):
-        _surface_changes(result, ax)
-        ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _finish(fig, (top, bottom), result, path)
 
 
 def _fmt(value: float) -> str:
