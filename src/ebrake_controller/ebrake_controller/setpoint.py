@@ -30,9 +30,11 @@ from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, USABLE_
 
 POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware")
 STATUS_NAMES = {0: "WARMING_UP", 1: "OK", 2: "DEGRADED", 3: "STALE", 4: "INVALID"}
-FUTURE_TOLERANCE = 1e-6
-"""Sim-time slack, s, before an estimate stamped after the measurement counts as from the future (covers the
-nanosecond rounding of message stamps)."""
+TIME_TOLERANCE = 1e-6
+"""Sim-time slack, s, in both age checks: before an estimate stamped after the measurement counts as from the
+future, and before one exactly max_estimate_age old counts as stale. Sim times are k dt in floating point (and
+nanosecond message stamps), so a difference of 50 steps comes out 1e-17 s either side of 0.05 s; without the slack
+about 40 % of the steps would call an estimate exactly max_estimate_age old stale."""
 
 
 def _real(value: object) -> bool:
@@ -128,9 +130,9 @@ def estimate_problem(estimate: SlipEstimate | None, now: float, max_age: float) 
     if not 0.0 < estimate.optimal_slip < 1.0:
         return f"estimate {estimate.optimal_slip:.4g} outside (0, 1)"
     age = now - estimate.time
-    if age < -FUTURE_TOLERANCE:
+    if age < -TIME_TOLERANCE:
         return f"estimate stamped {-age * 1e3:.1f} ms in the future"
-    if age > max_age:
+    if age > max_age + TIME_TOLERANCE:
         return f"estimate stale ({age * 1e3:.1f} ms > {max_age * 1e3:.0f} ms)"
     return None
 
