@@ -64,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     blas = _pin_blas()
 
     # Imported here, after the BLAS pool size is set.
+    import gc
+    import resource
     import time
 
     import numpy as np
@@ -138,18 +140,27 @@ def main(argv: list[str] | None = None) -> int:
     # Wall-clock latency is the figure of merit; the thread's CPU time, measured in a second pass, is the
     # same calls without the time other processes took the core away (a shared machine's p99 is mostly that).
     measured: dict[str, dict[str, list[int]]] = {"wall": {"fast": [], "naive": []}, "cpu": {"fast": [], "naive": []}}
+    # Two suspects for a tail that the code could cause, counted over the fast blocks: minor page faults
+    # (fresh memory on the hot path) and garbage collections (allocation of tracked objects).
+    faults = collections = 0
     load_before = os.getloadavg()
     for kind, clock in (("wall", time.perf_counter_ns), ("cpu", time.thread_time_ns)):
         for block in range(0, args.calls, BLOCK):
             count = min(BLOCK, args.calls - block)
+            faults -= resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+            collections -= sum(g["collections"] for g in gc.get_stats())
             timed(fast.predict, pool[block % 1024 :], count, measured[kind]["fast"], clock)
+            faults += resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+            collections += sum(g["collections"] for g in gc.get_stats())
             timed(naive, pool_t[block % 1024 :], count, measured[kind]["naive"], clock)
     load_after = os.getloadavg()
 
     def pct(ns: list[int]) -> dict[str, float]:
         us = np.asarray(ns) / 1e3
         return {
+            "min_us": float(us.min()),
             "p50_us": float(np.percentile(us, 50)),
+            "p90_us": float(np.percentile(us, 90)),
             "p99_us": float(np.percentile(us, 99)),
             "mean_us": float(us.mean()),
             "calls": len(ns),
@@ -235,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         "fast_cpu_time": fast_cpu,
         "naive_torch_cpu_time": naive_cpu,
         "p99_speedup": speedup,
+        "fast_calls_page_faults": faults,
+        "fast_calls_gc_collections": collections,
         "p50_speedup": naive_stats["p50_us"] / fast_stats["p50_us"],
         "batch_windows_per_s": {"fast": fast_rate, "naive_torch": naive_rate, "ls_baseline": ls_rate},
         "parts": parts,
@@ -268,13 +281,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"threads: torch {torch.get_num_threads()}, BLAS {blas}")
     print(f"load average before/after: {load_before[0]:.2f} / {load_after[0]:.2f} on {os.cpu_count()} cores")
     print()
-    print(f"{'per window, S = ' + str(s):34s} {'p50 [us]':>10s} {'p99 [us]':>10s} {'mean [us]':>10s}")
+    columns = ("min", "p50", "p90", "p99", "mean")
+    print(f"{'per window, S = ' + str(s) + ', wall [us]':34s}" + "".join(f"{c:>9s}" for c in columns))
     for name, stats_ in (("fast MC dropout (numpy)", fast_stats), ("naive torch (train, S copies)", naive_stats)):
-        print(f"{name:34s} {stats_['p50_us']:10.1f} {stats_['p99_us']:10.1f} {stats_['mean_us']:10.1f}")
-    print(f"{'speedup naive / fast':34s} {report['p50_speedup']:10.1f} {speedup:10.1f}")
+        print(f"{name:34s}" + "".join(f"{stats_[c + '_us']:9.1f}" for c in columns))
+    print(f"{'speedup naive / fast':34s}{'':9s}{report['p50_speedup']:9.1f}{'':9s}{speedup:9.1f}")
     print("thread CPU time of the same calls (excludes time the core was given to other processes):")
     for name, stats_ in (("fast MC dropout (numpy)", fast_cpu), ("naive torch (train, S copies)", naive_cpu)):
-        print(f"{name:34s} {stats_['p50_us']:10.1f} {stats_['p99_us']:10.1f} {stats_['mean_us']:10.1f}")
+        print(f"{name:34s}" + "".join(f"{stats_[c + '_us']:9.1f}" for c in columns))
+    print(f"during the {2 * args.calls} fast calls: {faults} minor page faults, {collections} garbage collections")
     print()
     print(f"{'batch throughput, S = ' + str(s):34s} {'windows/s':>10s}")
     for name, rate in (("fast MC dropout", fast_rate), ("naive torch", naive_rate), ("LS baseline (no MC)", ls_rate)):

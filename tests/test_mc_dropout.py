@@ -88,6 +88,7 @@ def test_single_window_statistics_agree_with_torch(config: MlpConfig, continuous
         z_mean, z_var = _moment_z(fast.samples.astype(np.float64), reference)
         assert abs(z_mean) < Z_LIMIT and abs(z_var) < Z_LIMIT, (i, z_mean, z_var)
         assert fast.mean == pytest.approx(float(np.mean(fast.samples, dtype=np.float64)), abs=1e-9)
+        assert fast.mc_variance == pytest.approx(float(np.var(fast.samples.astype(np.float64))), rel=1e-9)
         ks_p.append(stats.ks_2samp(fast.samples, reference).pvalue)
     # One hidden layer of 8 units has at most 2^8 distinct outputs, which the two implementations round
     # differently in the last ulp: KS needs a continuous law, so there the closed-form test below stands in.
@@ -130,6 +131,85 @@ def test_one_layer_moments_match_the_closed_form() -> None:
         se_var = math.sqrt((np.mean(d**4) - fast.mc_variance**2) / samples)
         assert abs(fast.mean - expected) < Z_LIMIT * math.sqrt(exact_var / samples) + 1e-6
         assert abs(fast.mc_variance - exact_var) < Z_LIMIT * se_var
+
+
+def _stream_passes(
+    model: SlipMLP, windows: np.ndarray, samples: int, generator: np.random.SFC64, chunk: int = 0
+) -> np.ndarray:
+    """Pass outputs (B, S) in float64 from the generator's raw stream, as the module documents its use.
+
+    Per call (a window of ``predict``, or a chunk of ``chunk`` windows of ``predict_batch``) fresh 16-bit
+    uniforms, four per raw draw, consumed in order and unit-major: first the first dropout's units (only
+    the active ones for a single window; all of them, window-major within a unit, for a chunk), then all
+    units of each later dropout; a unit is dropped when its uniform is below round(p 2^16) and kept units
+    are scaled by 2^16 / (2^16 - that threshold).
+    """
+    linears = [m for m in model.body if isinstance(m, nn.Linear)] + [model.head]
+    drops = [m.p for m in model.body if isinstance(m, nn.Dropout)]
+    with torch.no_grad():
+        weights = [(lin.weight.double().numpy(), lin.bias.double().numpy()) for lin in linears]
+        z = (torch.as_tensor(windows) - model.input_mean.double()) / model.input_std.double()
+    w, b = weights[0]
+    h = np.maximum(z.numpy() @ w.T + b, 0.0)
+    groups = (
+        [[i] for i in range(len(windows))]
+        if chunk == 0
+        else [list(range(lo, min(lo + chunk, len(windows)))) for lo in range(0, len(windows), chunk)]
+    )
+    out = np.empty((len(windows), samples))
+    for group in groups:
+        units = np.flatnonzero(h[group[0]]) if chunk == 0 else np.arange(h.shape[1])
+        columns = len(group) * samples
+        widths = [units.size] + [weights[i][0].shape[1] for i in range(2, len(weights))]
+        total = columns * sum(widths)
+        uniforms = generator.random_raw((total + 3) // 4).view(np.uint16)[:total]
+        x = np.zeros((columns, h.shape[1]))
+        x[:, units] = np.repeat(h[group][:, units], samples, axis=0)
+        offset = 0
+        for layer, p in enumerate(drops):
+            width = x.shape[1] if layer else units.size
+            threshold = min(round(p * 65536), 65535)
+            keep = uniforms[offset : offset + width * columns].reshape(width, columns).T >= threshold
+            cols = units if layer == 0 else slice(None)
+            x[:, cols] *= keep * (65536 / (65536 - threshold))
+            offset += width * columns
+            w, b = weights[layer + 1]
+            x = x @ w.T + b
+            if layer + 1 < len(drops):
+                x = np.maximum(x, 0.0)
+        out[group] = x.reshape(len(group), samples)
+    return out
+
+
+@pytest.mark.parametrize("second_p", [0.2, 0.5], ids=["common-p", "mixed-p"])
+def test_masks_are_fresh_raw_draws_used_once(second_p: float) -> None:
+    # Equality with a float64 reference that draws from its own copy of the generator: reusing, skipping or
+    # reordering any bits, within or across calls, moves every later pass by far more than float32 rounding.
+    model = _model()
+    model.body[5].p = second_p
+    samples, seed = 300, 17
+    predictor = McDropoutPredictor(model, McDropoutConfig(samples=samples, seed=seed, chunk=2))
+    windows = _windows(3)
+    single = np.concatenate([windows, windows[:1]])  # the same window twice still gets fresh masks
+    reference = np.random.SFC64(seed)
+    got = np.stack([predictor.predict(w, return_samples=True).samples for w in single])
+    np.testing.assert_allclose(got, _stream_passes(model, single, samples, reference), rtol=0, atol=2e-5)
+    assert not np.array_equal(got[0], got[-1])
+    batch = predictor.predict_batch(windows, return_samples=True).samples
+    np.testing.assert_allclose(batch, _stream_passes(model, windows, samples, reference, chunk=2), rtol=0, atol=2e-5)
+    after = predictor.predict(windows[1], return_samples=True).samples
+    np.testing.assert_allclose(after, _stream_passes(model, windows[1:2], samples, reference)[0], rtol=0, atol=2e-5)
+
+
+def test_mixed_dropout_rates_agree_with_torch() -> None:
+    model = _model()
+    model.body[2].p, model.body[5].p = 0.1, 0.5
+    samples = 20_000
+    predictor = McDropoutPredictor(model, McDropoutConfig(samples=samples, seed=5))
+    for i, window in enumerate(_windows(6, seed=9)):
+        fast = predictor.predict(window, return_samples=True).samples.astype(np.float64)
+        z_mean, z_var = _moment_z(fast, _torch_mc(model, window, samples, seed=300 + i))
+        assert abs(z_mean) < Z_LIMIT and abs(z_var) < Z_LIMIT, (i, z_mean, z_var)
 
 
 def test_zero_dropout_equals_the_deterministic_forward() -> None:
@@ -201,4 +281,8 @@ def test_rejects_bad_configs_models_and_inputs() -> None:
         predictor.predict_batch(np.zeros(30))
     model.body = nn.Sequential(nn.Linear(30, 30), nn.Tanh(), nn.Dropout(0.2))
     with pytest.raises(ValueError, match="Linear, ReLU, Dropout"):
+        McDropoutPredictor(model)
+    narrowing = [nn.Linear(30, 30), nn.ReLU(), nn.Dropout(0.2), nn.Linear(30, 20), nn.ReLU(), nn.Dropout(0.2)]
+    model.body = nn.Sequential(*narrowing)
+    with pytest.raises(ValueError, match="Linear 1 must map 30 to 30 units"):
         McDropoutPredictor(model)

@@ -2,20 +2,27 @@
 
 The network is z = (x - m) / s, h1 = relu(W1 z + b1), then per hidden layer
 dropout -> Linear -> ReLU, then dropout -> head. Everything before the first
-dropout is the same in all S passes, so it runs once per window. Writing the
-first stochastic layer as (mask * h1) W2^T = mask (diag(h1) W2^T) folds h1
-into the weights; inactive ReLU units (h1_j = 0) contribute nothing whatever
-their mask, so their columns and masks are dropped altogether. What is left
-per window is one (S x K) @ (K x H) product (K active units), a ReLU, a
-masked mat-vec and two moments, in float32 with preallocated buffers.
+dropout is the same in all S passes, so it runs once per window (in float64,
+the normalization folded into W1). Writing the first stochastic layer as
+(mask * h1) W2^T = mask (diag(h1) W2^T) folds h1 into the weights; inactive
+ReLU units (h1_j = 0) contribute nothing whatever their mask, so their rows
+and masks are dropped altogether. Activations are laid out units x passes,
+each with a constant row of ones that carries the next bias through the
+product. What is left per window is one (H x (K + 1)) @ ((K + 1) x S)
+product (K active units), a ReLU, a mask, the head's mat-vec and two
+reductions for the moments, in float32 with preallocated buffers: about 15
+numpy calls and a single allocation (the raw draws).
 
 Dropout semantics are torch's inverted dropout: each unit is kept with
 probability 1 - p and scaled by 1 / (1 - p), masks independent across units,
 passes and windows. Masks come from 16-bit uniforms (four per raw 64-bit draw
 of a seeded SFC64 generator): a unit is dropped when u < round(p 2^16), which
 realizes p to within 2^-17 (0.2 becomes 0.199997), and kept units are scaled
-by 1 / (1 - that p) so each pass stays unbiased. Fresh masks are drawn for
-every window; nothing is recycled.
+by 1 / (1 - that p) so each pass stays unbiased. Every call draws fresh raw
+bits, consumed in order, unit-major (each unit's S passes in a row): the
+first dropout's units (a single window: only the active ones; a chunk of
+windows: all, window-major within a unit), then all units of each later
+dropout. Nothing is recycled or skipped.
 """
 
 from __future__ import annotations
@@ -107,21 +114,20 @@ class McBatchEstimate:
 
 @dataclass(frozen=True)
 class _Layer:
-    """A Linear that follows a dropout, ready for the stochastic passes."""
+    """A Linear that follows a dropout, laid out for activations with units along rows and passes along columns."""
 
-    weight_t: np.ndarray  # (in, out), float32, already scaled by 1 / keep of the dropout before it
-    bias: np.ndarray  # (out,), float32
+    weight: np.ndarray  # (out, in + 1), float32: weight scaled by 1 / keep of the dropout before it, bias last
     drop_below: np.uint16  # a unit is dropped when its 16-bit uniform is below this
 
 
 @dataclass(frozen=True)
 class _Buffers:
-    """Working arrays reused across calls (sized for a number of rows = windows x passes)."""
+    """Working arrays reused across calls, sized for a number of columns = windows x passes."""
 
-    masks: np.ndarray
-    outputs: list[np.ndarray]
-    biases: list[np.ndarray]  # hidden-layer biases tiled to (rows, hidden): a broadcast add is 3x slower
-    zeros: np.ndarray  # (rows, hidden): np.maximum against an array is 4x faster than against a scalar 0
+    masks: np.ndarray  # flat float32 masks, one row of columns per unit
+    activations: list[np.ndarray]  # (hidden + 1, columns) per hidden stochastic layer; the last row stays 1 (bias)
+    zeros: np.ndarray  # (columns,): np.maximum against a contiguous row is 4x faster than against a scalar 0
+    output: np.ndarray  # (columns,) float32 head outputs
 
 
 def _dropout(p: float) -> tuple[np.uint16, float]:
@@ -159,36 +165,65 @@ class McDropoutPredictor:
         if not isinstance(model.head, nn.Linear) or model.head.out_features != 1:
             raise ValueError("model.head must be a Linear with one output")
         linears.append(model.head)
+        hidden = linears[0].out_features
+        for i, linear in enumerate(linears[1:], start=1):
+            expected = (1 if linear is model.head else hidden, hidden)
+            if tuple(linear.weight.shape) != expected:
+                raise ValueError(
+                    f"Linear {i} must map {expected[1]} to {expected[0]} units, got {tuple(linear.weight.shape)}"
+                )
 
-        def array(t: torch.Tensor) -> np.ndarray:
+        def array(t: torch.Tensor, dtype: type = np.float32) -> np.ndarray:
             # A copy: numpy would otherwise share the tensor's memory and follow later training.
-            return np.array(t.detach().cpu().numpy(), dtype=np.float32, order="C", copy=True)
+            return np.array(t.detach().cpu().numpy(), dtype=dtype, order="C", copy=True)
 
-        self._input_mean = array(model.input_mean)
-        self._input_std = array(model.input_std)
-        self._w1_t = np.ascontiguousarray(array(linears[0].weight).T)
-        self._b1 = array(linears[0].bias)
+        # Normalization folded into the first Linear, in float64 (about 1e-15 from exact, where torch's float32
+        # is 1e-7): h1 = x @ W + c with W = W1^T / s and c = b1 - m @ W.
+        w1 = array(linears[0].weight, np.float64).T / array(model.input_std, np.float64)[:, None]
+        self._w1 = np.ascontiguousarray(w1)
+        self._b1 = array(linears[0].bias, np.float64) - array(model.input_mean, np.float64) @ w1
         self._layers: list[_Layer] = []
         for linear, p in zip(linears[1:], drops, strict=True):
             threshold, scale = _dropout(p)
-            weight_t = np.ascontiguousarray(array(linear.weight).T * np.float32(scale))
-            self._layers.append(_Layer(weight_t, array(linear.bias), threshold))
-        self._head_bias = self._layers[-1].bias[0]
-        self._inputs = self._w1_t.shape[0]
-        self._hidden = self._w1_t.shape[1]
+            weight = np.concatenate([array(linear.weight) * np.float32(scale), array(linear.bias)[:, None]], axis=1)
+            self._layers.append(_Layer(np.ascontiguousarray(weight), threshold))
+        thresholds = {layer.drop_below for layer in self._layers}
+        self._common_threshold = thresholds.pop() if len(thresholds) == 1 else None
+        self._inputs = self._w1.shape[0]
+        self._hidden = self._w1.shape[1]
         self._generator = np.random.SFC64(config.seed)
-        self._single = self._buffers(config.samples)
-        self._centred = np.empty(config.samples)
+        s = config.samples
+        # Single window: the first stochastic layer is folded, F = [b; h1_j W_j / keep for active j], and its
+        # masks get a leading row of ones so that one (out x (K + 1)) @ ((K + 1) x S) product adds the bias.
+        first = self._layers[0].weight
+        self._fold_weight = np.ascontiguousarray(first[:, :-1].T)
+        self._products = np.empty_like(self._fold_weight)
+        self._folded = np.empty((self._hidden + 1, first.shape[0]), dtype=np.float32)
+        self._folded[0] = first[:, -1]
+        # h1 as a column (to scale the rows of the folded weights) and the same memory flat.
+        self._h1 = np.empty((self._hidden, 1))
+        self._h1_flat = self._h1[:, 0]
+        self._active = np.empty(self._hidden, dtype=bool)
+        # Rows [1, d]: one product gives the sum and the sum of squares of the differences d.
+        self._centred = np.ones((2, s))
+        self._sums = np.empty(2)
+        self._single = self._buffers(s, lead=s)
+        self._single.masks[:s] = 1.0
+        self._single_first = self._first_out(self._single, s)
         self._batch: _Buffers | None = None
         self._batch_inputs: np.ndarray | None = None
 
-    def _buffers(self, rows: int) -> _Buffers:
-        widths = [layer.weight_t.shape[0] for layer in self._layers]
+    def _buffers(self, columns: int, lead: int = 0) -> _Buffers:
+        activations = []
+        for _ in self._layers[1:]:
+            buffer = np.empty((self._hidden + 1, columns), dtype=np.float32)
+            buffer[-1] = 1.0
+            activations.append(buffer)
         return _Buffers(
-            masks=np.empty(rows * sum(widths), dtype=np.float32),
-            outputs=[np.empty((rows, layer.weight_t.shape[1]), dtype=np.float32) for layer in self._layers],
-            biases=[np.tile(layer.bias, (rows, 1)) for layer in self._layers[:-1]],
-            zeros=np.zeros((rows, self._hidden), dtype=np.float32),
+            masks=np.empty(lead + columns * self._hidden * len(self._layers), dtype=np.float32),
+            activations=activations,
+            zeros=np.zeros(columns, dtype=np.float32),
+            output=np.empty(columns, dtype=np.float32),
         )
 
     @property
@@ -207,50 +242,49 @@ class McDropoutPredictor:
             raise ValueError(f"seed must be >= 0, got {seed}")
         self._generator = np.random.SFC64(seed)
 
-    def _first(self, x: np.ndarray) -> np.ndarray:
-        """Deterministic part, normalization and first Linear+ReLU, in float32 as torch computes it."""
-        z = (x.astype(np.float32, copy=False) - self._input_mean) / self._input_std
-        h = z @ self._w1_t
-        h += self._b1
-        return np.maximum(h, 0.0, out=h)
+    def _masks(self, flat: np.ndarray, start: int, first: int, columns: int) -> list[np.ndarray]:
+        """Fresh 0/1 masks in ``flat`` from ``start``, one row of ``columns`` per unit.
 
-    def _masks(self, buffers: _Buffers, rows: int, first_width: int) -> list[np.ndarray]:
-        """Fresh 0/1 masks for the inputs of every stochastic layer, shapes (rows, width)."""
-        widths = [first_width] + [layer.weight_t.shape[0] for layer in self._layers[1:]]
-        total = rows * sum(widths)
+        Rows of the first dropout's ``first`` units come first, then ``hidden`` rows per later dropout,
+        whose (hidden, columns) views are returned. The 16-bit uniforms are the generator's next raw
+        draws, consumed in that order; none is used twice.
+        """
+        block = self._hidden * columns
+        total = first * columns + block * (len(self._layers) - 1)
         uniforms = self._generator.random_raw((total + 3) // 4).view(np.uint16)
-        masks = []
-        offset = 0
-        for width, layer in zip(widths, self._layers, strict=True):
-            part = slice(offset, offset + rows * width)
-            np.greater_equal(uniforms[part], layer.drop_below, out=buffers.masks[part])
-            masks.append(buffers.masks[part].reshape(rows, width))
-            offset += rows * width
-        return masks
+        end = start + total
+        rest = start + first * columns
+        if self._common_threshold is not None:
+            # All dropouts share p (the usual case): one comparison over the contiguous block.
+            np.greater_equal(uniforms[:total], self._common_threshold, out=flat[start:end])
+        else:
+            bounds = [start, *range(rest, end + 1, block)]
+            for layer, lo, hi in zip(self._layers, bounds[:-1], bounds[1:], strict=True):
+                np.greater_equal(uniforms[lo - start : hi - start], layer.drop_below, out=flat[lo:hi])
+        return [flat[lo : lo + block].reshape(self._hidden, columns) for lo in range(rest, end, block)]
 
-    def _propagate(self, buffers: _Buffers, masks: list[np.ndarray], rows: int) -> np.ndarray:
-        """From the first stochastic layer's output (in ``buffers.outputs[0]``) to the head: (rows,) float32."""
-        out = buffers.outputs[0][:rows]
-        zeros = buffers.zeros[:rows]
-        for layer, mask, bias, buffer in zip(
-            self._layers[1:], masks[1:], buffers.biases, buffers.outputs[1:], strict=True
-        ):
-            out += bias[:rows]
-            np.maximum(out, zeros, out=out)
-            out *= mask
-            nxt = buffer[:rows]
-            np.matmul(out, layer.weight_t, out=nxt)
-            out = nxt
-        result = out[:, 0]
-        result += self._head_bias
-        return result
+    def _propagate(self, buffers: _Buffers, masks: list[np.ndarray], columns: int) -> np.ndarray:
+        """From the first stochastic layer's output (in ``buffers.activations[0]``) to the head: (columns,) float32.
 
-    def _moments(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and 1/S variance of each row of (B, S) samples, accumulated in float64 (two passes)."""
-        values = samples.astype(np.float64)
-        mean = values.sum(axis=-1) / samples.shape[-1]
-        values -= mean[..., None]
-        return mean, np.einsum("...i,...i->...", values, values) / samples.shape[-1]
+        ``masks`` are those of the dropouts after the first; with a single hidden layer the first stochastic
+        Linear is the head and has already written ``buffers.output``.
+        """
+        output = buffers.output[:columns]
+        zeros = buffers.zeros[:columns]
+        for i, (layer, mask) in enumerate(zip(self._layers[1:], masks, strict=True)):
+            a = buffers.activations[i][:, :columns]
+            pre = a[:-1]
+            np.maximum(pre, zeros, out=pre)
+            pre *= mask
+            last = i + 2 == len(self._layers)
+            np.matmul(layer.weight, a, out=output[None, :] if last else buffers.activations[i + 1][:-1, :columns])
+        return output
+
+    def _first_out(self, buffers: _Buffers, columns: int) -> np.ndarray:
+        """Where the first stochastic Linear writes: the next activations, or the head output for one layer."""
+        if buffers.activations:
+            return buffers.activations[0][:-1, :columns]
+        return buffers.output[None, :columns]
 
     def _sigma(self, mc_variance: np.ndarray) -> np.ndarray:
         c = self._config
@@ -274,27 +308,41 @@ class McDropoutPredictor:
         x = np.asarray(window)
         if x.shape != (self._inputs,):
             raise ValueError(f"window must have shape ({self._inputs},), got {x.shape}")
-        h1 = self._first(x)
         s = self._config.samples
-        active = np.flatnonzero(h1)
+        h1, active = self._h1_flat, self._active
+        np.matmul(x, self._w1, out=h1)
+        np.add(h1, self._b1, out=h1)
+        np.greater(h1, 0.0, out=active)
+        k = int(np.count_nonzero(active))
+        # Inactive ReLU units are zero whatever their mask: only the active rows of the folded weights remain.
+        np.multiply(self._h1, self._fold_weight, out=self._products)
+        folded = self._folded[: k + 1]
+        np.compress(active, self._products, axis=0, out=folded[1:])
         buffers = self._single
-        masks = self._masks(buffers, s, active.size)
-        # Inactive units are zero whatever their mask: only the active rows of the folded weights remain.
-        folded = h1[active, None] * self._layers[0].weight_t[active]
-        np.matmul(masks[0], folded, out=buffers.outputs[0])
+        masks = self._masks(buffers.masks, s, k, s)
+        np.matmul(folded.T, buffers.masks[: s * (k + 1)].reshape(k + 1, s), out=self._single_first)
         out = self._propagate(buffers, masks, s)
-        # The same two-pass float64 moments as _moments, in a preallocated buffer: one window is latency-bound.
-        centred = self._centred
-        centred[:] = out
-        mean = float(centred.sum()) / s
-        centred -= mean
-        mc_variance = float(centred @ centred) / s
+        # Moments in float64 about the first sample, which makes the differences exact and a constant output's
+        # variance exactly 0; two reductions instead of the two passes of _moments (one window is latency-bound).
+        centred, sums = self._centred, self._sums
+        np.subtract(out, out[0], out=centred[1], dtype=np.float64)
+        np.matmul(centred, centred[1], out=sums)
+        shift = float(sums[0]) / s
+        # Rounding can leave a few 1e-20 below 0 when the passes (nearly) agree.
+        mc_variance = max(float(sums[1]) / s - shift * shift, 0.0)
         return McEstimate(
-            mean=mean,
+            mean=float(out[0]) + shift,
             sigma=math.sqrt(self._config.variance_scale * mc_variance + self._config.observation_variance),
             mc_variance=mc_variance,
             samples=out.copy() if return_samples else None,
         )
+
+    def _moments(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and 1/S variance of each row of (B, S) samples, accumulated in float64 (two passes)."""
+        values = samples.astype(np.float64)
+        mean = values.sum(axis=-1) / samples.shape[-1]
+        values -= mean[..., None]
+        return mean, np.einsum("...i,...i->...", values, values) / samples.shape[-1]
 
     def predict_batch(self, windows: ArrayLike, return_samples: bool = False) -> McBatchEstimate:
         """MC-dropout estimates for many windows, S fresh passes each.
@@ -314,24 +362,29 @@ class McDropoutPredictor:
         x = np.asarray(windows)
         if x.ndim != 2 or x.shape[1] != self._inputs:
             raise ValueError(f"windows must have shape (B, {self._inputs}), got {x.shape}")
-        h1 = self._first(x)
+        h1 = x @ self._w1
+        h1 += self._b1
+        h1 = np.maximum(h1, 0.0).astype(np.float32)
         s, chunk = self._config.samples, self._config.chunk
         if self._batch is None or self._batch_inputs is None:
             self._batch = self._buffers(chunk * s)
-            self._batch_inputs = np.empty((chunk * s, self._hidden), dtype=np.float32)
+            # Masked first-layer outputs with a row of ones, so that the first product adds the bias.
+            self._batch_inputs = np.empty((self._hidden + 1, chunk * s), dtype=np.float32)
+            self._batch_inputs[-1] = 1.0
         buffers = self._batch
         mean = np.empty(x.shape[0])
         mc_variance = np.empty(x.shape[0])
         samples = np.empty((x.shape[0], s), dtype=np.float32) if return_samples else None
         for lo in range(0, x.shape[0], chunk):
             part = h1[lo : lo + chunk]
-            rows = part.shape[0] * s
-            masks = self._masks(buffers, rows, self._hidden)
-            inputs = self._batch_inputs[:rows]
-            shape = (part.shape[0], s, self._hidden)
-            np.multiply(masks[0].reshape(shape), part[:, None, :], out=inputs.reshape(shape))
-            np.matmul(inputs, self._layers[0].weight_t, out=buffers.outputs[0][:rows])
-            out = self._propagate(buffers, masks, rows).reshape(part.shape[0], s)
+            columns = part.shape[0] * s
+            masks = self._masks(buffers.masks, 0, self._hidden, columns)
+            inputs = self._batch_inputs[:, :columns]
+            shape = (self._hidden, part.shape[0], s)
+            first = buffers.masks[: self._hidden * columns].reshape(shape)
+            np.multiply(first, part.T[:, :, None], out=inputs[:-1].reshape(shape))
+            np.matmul(self._layers[0].weight, inputs, out=self._first_out(buffers, columns))
+            out = self._propagate(buffers, masks, columns).reshape(part.shape[0], s)
             mean[lo : lo + chunk], mc_variance[lo : lo + chunk] = self._moments(out)
             if samples is not None:
                 samples[lo : lo + chunk] = out
