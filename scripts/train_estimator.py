@@ -49,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--training", choices=sorted(TRAINING_CONFIGS), default="adam", help="training recipe")
     parser.add_argument("--epochs", type=int, help="override the recipe's epochs (the artifact records it)")
     parser.add_argument("--seed", type=int, help="override the training seed")
+    parser.add_argument("--lam-star-min", type=float, help="override the dataset's smallest optimal slip")
     parser.add_argument("--lam-star-max", type=float, help="override the dataset's largest optimal slip")
     parser.add_argument("--output", type=Path, default=DEFAULT_ARTIFACT, help="artifact path")
     parser.add_argument("--samples", type=int, default=500, help="MC-dropout passes S for calibration and metrics")
@@ -59,8 +60,9 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
 
     data_config = DATASET_CONFIGS[args.dataset]
-    if args.lam_star_max is not None:
-        data_config = replace(data_config, lam_star_max=args.lam_star_max)
+    for field in ("lam_star_min", "lam_star_max"):
+        if getattr(args, field) is not None:
+            data_config = replace(data_config, **{field: getattr(args, field)})
     train_config = TRAINING_CONFIGS[args.training]
     if args.epochs is not None:
         train_config = replace(train_config, epochs=args.epochs)
