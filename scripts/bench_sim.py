@@ -7,7 +7,9 @@
 1. In-process: full landings at 1 kHz (truth and noisy sensors) with two trivial torque
    laws, a slip PI at lambda = 0.1 (what an anti-skid does: near the friction peak, no
    sub-steps) and a constant 3 kN m (low slip on dry: stiff, sub-stepped); real-time
-   factor = simulated s / wall s, best and median of ``--repeats``, one process, one core.
+   factor RTF = simulated s / wall s and / CPU s (process time, which a shared machine's
+   other load disturbs less), best and median of ``--repeats`` (default 15), one process,
+   one core, with the load average at the start.
 2. Node: ``sim_node`` as a separate process in lockstep against a trivial controller in
    this process that answers each step with a constant torque as soon as its wheel
    states arrive; steps/s over the roll, as seen by the controller. Twice: the controller
@@ -18,6 +20,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -39,7 +42,9 @@ def bench_in_process(scenario: str, repeats: int) -> None:
         "slip PI 0.1": lambda: SlipPI(0.1, aircraft.wheel_radius, kp=2.0e4, ki=2.0e5, max_torque=8000.0),
         "constant 3 kN m": lambda: ConstantTorque(3000.0),
     }
-    print(f"in-process, scenario {scenario}, 1 kHz, best of {repeats} (RTF = sim s / wall s, and / CPU s):")
+    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"in-process, scenario {scenario}, 1 kHz, {repeats} repeats, load average {load}:")
+    print("  RTF = sim s / wall s and / CPU s, best (median)")
     for noise in (False, True):
         config = LandingConfig(sensor_noise=noise)
         for label, make in laws.items():
@@ -52,9 +57,9 @@ def bench_in_process(scenario: str, repeats: int) -> None:
             sim = result.time[-1]
             print(
                 f"  {label:16s} noise {'on ' if noise else 'off'}: {len(result):5d} steps, {sim:5.2f} s sim,"
-                f" RTF wall {sim / min(wall):4.0f} (median {sim / statistics.median(wall):4.0f}),"
-                f" CPU {sim / min(cpu):4.0f}; {min(cpu) / len(result) * 1e6:5.2f} us/step;"
-                f" stop {result.stopping_distance:5.1f} m"
+                f" RTF wall {sim / min(wall):4.0f} ({sim / statistics.median(wall):4.0f}),"
+                f" CPU {sim / min(cpu):4.0f} ({sim / statistics.median(cpu):4.0f});"
+                f" {min(cpu) / len(result) * 1e6:5.2f} us/step; stop {result.stopping_distance:5.1f} m"
             )
 
 
@@ -128,7 +133,7 @@ def bench_node(max_time: float, rate_hz: float, fast_controller: bool) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--scenario", default="Dry")
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=15, help="in-process runs per roll (best and median)")
     parser.add_argument("--node-max-time", type=float, default=5.0, help="sim seconds of the node run")
     parser.add_argument("--skip-node", action="store_true")
     args = parser.parse_args()

@@ -11,7 +11,7 @@ from scipy.integrate import simpson
 
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.friction import ROADS
-from ebrake_sim.landing import LandingConfig, LandingResult, Plant, simulate_landing
+from ebrake_sim.landing import LandingConfig, LandingRecorder, LandingResult, Plant, simulate_landing
 from ebrake_sim.laws import ConstantTorque, SlipPI
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import SensorParams
@@ -235,3 +235,67 @@ def test_slip_regulated_at_the_peak_stops_just_above_the_physical_bound(road):
     r = simulate_landing(road.capitalize(), AIRCRAFT, law, TRUTH_RUN)
     bound = AIRCRAFT.minimum_roll_distance(curve.peak_friction, TRUTH_RUN.stop_speed)
     assert bound < r.stopping_distance < 1.05 * bound
+
+
+def _same_roll(a: LandingResult, b: LandingResult) -> bool:
+    """Every field equal, arrays bit for bit (NaN where NaN)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray):
+            if not np.array_equal(x, y, equal_nan=x.dtype.kind == "f"):
+                return False
+        elif not (x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y))):
+            return False
+    return True
+
+
+@pytest.mark.parametrize(
+    ("scenario", "torque", "config"),
+    [
+        ("Dry", 3000.0, TRUTH_RUN),  # stiff: sub-steps, and the rate-limited ramp
+        ("DSW", 3000.0, LandingConfig()),  # segment transitions, noise
+        ("Snow", 8000.0, TRUTH_RUN),  # wheels that lock
+    ],
+)
+def test_symmetric_step_equals_the_two_wheel_step(monkeypatch, scenario, torque, config):
+    """The step that integrates one wheel for two equal ones gives the general step's roll bit for bit."""
+    fast = simulate_landing(scenario, AIRCRAFT, ConstantTorque(torque), config, seed=2)
+    enter = Plant._enter_segment
+
+    def never_symmetric(plant: Plant, index: int) -> None:
+        enter(plant, index)
+        plant._symmetric = False
+
+    monkeypatch.setattr(Plant, "_enter_segment", never_symmetric)
+    general = simulate_landing(scenario, AIRCRAFT, ConstantTorque(torque), config, seed=2)
+    assert general.reason == "stopped" and np.array_equal(general.wheel_rate[:, 0], general.wheel_rate[:, 1])
+    assert _same_roll(fast, general)
+
+
+@pytest.mark.parametrize(
+    "config",
+    [
+        LandingConfig(),
+        # Plain RK4 at 10 Hz on a stiff free-rolling wheel: the second step diverges.
+        dataclasses.replace(TRUTH_RUN, rate_hz=10.0, max_substeps=1, touchdown_speed=6.0, stop_speed=0.5),
+    ],
+    ids=["stopped", "diverged"],
+)
+def test_recorder_protocol_records_what_simulate_landing_records(config):
+    """The step-by-step LandingRecorder protocol and simulate_landing's own loop give the same result."""
+    whole = simulate_landing("DSW", AIRCRAFT, _pi(), config, seed=4)
+    plant = Plant("DSW", AIRCRAFT, config)
+    plant.reset(4)
+    recorder = LandingRecorder(plant)
+    law = _pi()
+    while not plant.finished:
+        m = plant.measure()
+        recorder.before_step(m)
+        plant.step(law(m))
+        recorder.after_step()
+    stepwise = recorder.result()
+    assert _same_roll(whole, stepwise)
+    if plant.reason == "diverged":  # the last row is the last finite state, with the command that diverged
+        assert len(whole) == plant.step_index + 1 and np.array_equal(whole.command[-1], plant.command)
+    else:
+        assert whole.reason == "stopped" and np.isnan(whole.command[-1]).all()

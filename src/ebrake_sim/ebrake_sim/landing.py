@@ -21,7 +21,18 @@ from types import FunctionType, MethodType
 import numpy as np
 
 from ebrake_sim.aircraft import AircraftParams
-from ebrake_sim.plant import REASON_DIVERGED, REASON_MAX_TIME, REASON_STOPPED, LandingConfig, LandingSim, Plant, Truth
+from ebrake_sim.plant import (
+    LOG_COLUMNS,
+    MEASURED_COLUMNS,
+    REASON_DIVERGED,
+    REASON_MAX_TIME,
+    REASON_STOPPED,
+    TRUTH_COLUMNS,
+    LandingConfig,
+    LandingSim,
+    Plant,
+    Truth,
+)
 from ebrake_sim.runway import Scenario
 from ebrake_sim.sensors import Measurement
 
@@ -43,12 +54,6 @@ __all__ = [
 TorqueLaw = Callable[[Measurement], Sequence[float]]
 """A brake law: the measurement of step k in, the command (left, right) in N m out."""
 
-TRUTH_COLUMNS = ("time", "position", "speed", "wheel_rate_l", "wheel_rate_r", "slip_l", "slip_r",
-                 "friction_l", "friction_r", "normal_load", "torque_l", "torque_r", "segment")  # fmt: skip
-"""Order of :meth:`Plant.record`'s row."""
-MEASURED_COLUMNS = ("speed", "wheel_rate_l", "wheel_rate_r", "torque_l", "torque_r")
-"""Order of a recorded measurement row."""
-
 # A recorded step is packed to raw doubles at once, truth, measurement and command in one row:
 # struct converts it in C, and the floats are freed right away instead of piling up as objects
 # until the end (which costs more than the packing: allocation outside the float free list, and
@@ -56,9 +61,12 @@ MEASURED_COLUMNS = ("speed", "wheel_rate_l", "wheel_rate_r", "torque_l", "torque
 _TRUTH_END = len(TRUTH_COLUMNS)
 _MEASURED_END = _TRUTH_END + len(MEASURED_COLUMNS)
 _ROW_WIDTH = _MEASURED_END + 2
-_pack_row = struct.Struct(f"{_ROW_WIDTH}d").pack
 _pack_observed = struct.Struct(f"{_MEASURED_END}d").pack  # truth and measurement: before_step
 _pack_command = struct.Struct("2d").pack  # after_step
+# simulate_landing's loop packs the plant's own row instead (Plant.log_row: the command that led to
+# the step, its truth and its measurement), one call per step; _log_table puts the columns in order.
+_LOG_WIDTH = len(LOG_COLUMNS)
+_pack_log = struct.Struct(f"{_LOG_WIDTH}d").pack
 
 
 @dataclass(frozen=True)
@@ -198,7 +206,8 @@ class LandingRecorder:
 
     def __init__(self, plant: Plant) -> None:
         self.plant = plant
-        self._rows: list[bytes] = []  # one per step: truth, measurement, command (see _pack_row)
+        self._rows: list[bytes] = []  # one per step: truth, measurement, command (before_step, after_step)
+        self._log: list[bytes] = []  # or one per step reached: Plant.log_row (_record_roll)
         self._observed = b""  # truth and measurement recorded by before_step, waiting for the command
 
     def before_step(self, measurement: Measurement) -> None:
@@ -214,30 +223,31 @@ class LandingRecorder:
     def _record_roll(self, torque_law: TorqueLaw) -> None:
         """Run the plant to its end with ``torque_law``, recording each step: :func:`simulate_landing`'s loop.
 
-        The protocol of the class docstring with before_step and after_step written out, and the
-        plant's measurement, row, command and end read directly: this loop is the in-process
-        simulator's cost, and each method call or property per step would add 1-2 % to it.
+        The protocol of the class docstring, but recording the plant's log row (the truth and the
+        measurement of each step, and the command that led to it) and reading the plant's
+        measurement and end directly: this loop is the in-process simulator's cost, and each method
+        call or property per step would add 1-2 % to it.
         """
         plant = self.plant
-        step, law, append, pack = plant.step, _direct_call(torque_law), self._rows.append, _pack_row
-        plant.measure()  # the first; each step draws the next
+        step, law, append, pack = plant.step, _direct_call(torque_law), self._log.append, _pack_log
+        m = plant.measure()  # the first; each step draws the next
+        append(pack(*plant._row))  # plant.log_row()
         while not plant._reason:
-            m = plant._measurement  # plant.measure()
-            truth = plant._row  # plant.record()
-            # Taken before the law sees it, so a law that mutates it cannot alter the record.
-            speed, rates, torques = m.speed, m.wheel_rates, m.torques
             command = law(m)
             try:
                 step(command)
             except ValueError as exc:
                 raise ValueError(f"torque_law at step {m.step} (t = {m.time:.6f} s): {exc}") from None
-            applied = plant._command  # plant.command
-            rest = (speed, rates[0], rates[1], torques[0], torques[1], applied[0], applied[1])
-            append(pack(*(truth + rest)))
+            if plant._reason is REASON_DIVERGED:  # no new step: the row stays the last one recorded
+                break
+            append(pack(*plant._row))
+            m = plant._measurement  # plant.measure()
 
     def result(self) -> LandingResult:
         """The recorded roll; adds the final state's row (without command) unless the roll diverged."""
         plant = self.plant
+        if self._log:
+            return _result(plant, *_log_table(self._log, plant))
         rows = self._rows
         # A diverged step left the state of the last recorded row; otherwise the final state gets its own row.
         if plant.reason != REASON_DIVERGED:
@@ -245,6 +255,19 @@ class LandingRecorder:
             rows = [*rows, self._observed + _pack_command(math.nan, math.nan)]
         table = np.frombuffer(bytearray().join(rows), dtype=float).reshape(-1, _ROW_WIDTH)
         return _result(plant, table[:, :_TRUTH_END], table[:, _TRUTH_END:_MEASURED_END], table[:, _MEASURED_END:])
+
+
+def _log_table(log: list[bytes], plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Truth, measurement and command tables from packed ``Plant.log_row`` rows, one per step reached.
+
+    Row k holds the command that led to step k, so the command that answered step k is row k + 1's;
+    the final row's is NaN or, if the roll diverged, the command of the step that diverged.
+    """
+    table = np.frombuffer(bytearray().join(log), dtype=float).reshape(-1, _LOG_WIDTH)
+    commands = np.empty((len(table), 2))
+    commands[:-1] = table[1:, :2]
+    commands[-1] = plant.command if plant.reason == REASON_DIVERGED else (math.nan, math.nan)
+    return table[:, 2 : 2 + _TRUTH_END], table[:, 2 + _TRUTH_END :], commands
 
 
 def _direct_call(torque_law: TorqueLaw) -> TorqueLaw:

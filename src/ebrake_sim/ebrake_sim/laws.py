@@ -29,7 +29,7 @@ class ConstantTorque:
         return (self.torque, self.torque)
 
 
-@dataclass
+@dataclass(slots=True)  # slots: faster field access on the per-step path
 class SlipPI:
     """PI regulation of each wheel's measured slip to a fixed set point.
 
@@ -56,7 +56,8 @@ class SlipPI:
     kp: float
     ki: float
     max_torque: float
-    _integral: list[float] = field(default_factory=lambda: [0.0, 0.0], init=False, repr=False)
+    _integral_left: float = field(default=0.0, init=False, repr=False)
+    _integral_right: float = field(default=0.0, init=False, repr=False)
     _last_time: float = field(default=math.nan, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -68,15 +69,32 @@ class SlipPI:
 
     def __call__(self, measurement: Measurement) -> tuple[float, float]:
         """Command for this step's measurement, N m (left, right)."""
-        dt = 0.0 if math.isnan(self._last_time) else measurement.time - self._last_time
-        self._last_time = measurement.time
+        # The two wheels written out, fields read once: the benchmarks run this law every step, and
+        # a loop over the wheels with a list of integrals cost as much as a third of the plant step.
+        time = measurement.time
+        last = self._last_time
+        dt = 0.0 if last != last else time - last  # NaN before the first step
+        self._last_time = time
         v = measurement.speed
-        out = [0.0, 0.0]
-        for i, w in enumerate(measurement.wheel_rates):
-            error = self.target_slip - (1.0 - self.wheel_radius * w / v)
-            integral = self._integral[i] + error * dt * self.ki
-            torque = self.kp * error + integral
-            if 0.0 <= torque <= self.max_torque:
-                self._integral[i] = integral
-            out[i] = min(max(torque, 0.0), self.max_torque)
-        return (out[0], out[1])
+        wl, wr = measurement.wheel_rates
+        target, radius, kp, ki, tmax = self.target_slip, self.wheel_radius, self.kp, self.ki, self.max_torque
+        error = target - (1.0 - radius * wl / v)
+        integral = self._integral_left + error * dt * ki
+        left = kp * error + integral
+        # Anti-windup: the integral moves only while the output is inside [0, max_torque].
+        if left >= 0.0 and left <= tmax:
+            self._integral_left = integral
+        elif left < 0.0:
+            left = 0.0
+        elif left > tmax:
+            left = tmax
+        error = target - (1.0 - radius * wr / v)
+        integral = self._integral_right + error * dt * ki
+        right = kp * error + integral
+        if right >= 0.0 and right <= tmax:
+            self._integral_right = integral
+        elif right < 0.0:
+            right = 0.0
+        elif right > tmax:
+            right = tmax
+        return (left, right)

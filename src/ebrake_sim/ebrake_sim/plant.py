@@ -23,6 +23,9 @@ is therefore split into n equal RK4 sub-steps with rho dt / n <= stiffness_step
 dmu/dlambda -> 0 and n = 1. The step, and so the measurement and command rate,
 stays dt.
 
+A step whose two wheels are in the same state, on the same surface and under the same command
+integrates one wheel for both: the arithmetic, and so the result, is the same bit for bit.
+
 A brake cannot drive a wheel backwards: w >= 0, and a stopped wheel stays
 stopped while the brake torque holds it (r F_x <= T_b). For negative slip (the
 wheel faster than the ground, e.g. free roll under drag) the friction is the
@@ -49,6 +52,17 @@ REASON_DIVERGED = "diverged"
 """The integration produced a non-finite state; the last finite state was kept."""
 
 _INF = math.inf
+
+TRUTH_COLUMNS = ("time", "position", "speed", "wheel_rate_l", "wheel_rate_r", "slip_l", "slip_r",
+                 "friction_l", "friction_r", "normal_load", "torque_l", "torque_r", "segment")  # fmt: skip
+"""Order of :meth:`Plant.record`'s row."""
+MEASURED_COLUMNS = ("speed", "wheel_rate_l", "wheel_rate_r", "torque_l", "torque_r")
+"""Order of a recorded measurement row."""
+LOG_COLUMNS = ("command_l", "command_r", *TRUTH_COLUMNS, *(f"measured_{name}" for name in MEASURED_COLUMNS))
+"""Order of :meth:`Plant.log_row`: the command that led to the step, its truth and its measurement."""
+_TRUTH_START = 2
+_MEASURED_START = _TRUTH_START + len(TRUTH_COLUMNS)
+_NO_MEASUREMENT = (math.nan,) * len(MEASURED_COLUMNS)
 
 MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 100000.0
 """Range of ``LandingConfig.rate_hz``, Hz."""
@@ -201,7 +215,7 @@ class Plant:
         # state of the current step
         "substeps_taken", "_k", "_t", "_state", "_angle", "_command", "_reason",
         "_stop_distance", "_stop_time", "_segment", "_next_start", "_curves", "_slopes",
-        "_row", "_n_sub", "_measurement",
+        "_row", "_n_sub", "_measurement", "_symmetric", "_next_noise",
     )  # fmt: skip
 
     def __init__(
@@ -252,11 +266,12 @@ class Plant:
         self._substep_cache: dict[int, tuple[float, ...]] = {}
         self._one_substep = self._substeps(1)
         self._sensors = Sensors(self.config.sensors, self.dt, self.config.sensor_noise)
-        # Ideal sensors report the truth: the plant builds that measurement itself (Sensors.measure
-        # would return the same), one call less per step.
-        self._sensor_measure = self._sensors.measure if self.config.sensor_noise else None
         # The wheel angles only feed the encoder: without one they are not integrated (they stay 0).
         self._track_angles = self.config.sensor_noise and self.config.sensors.encoder_counts > 0
+        # Without an encoder the plant builds the measurement itself, the truth plus a row of the
+        # sensors' noise stream when noisy (Sensors.measure would return the same), one call less per
+        # step; with one, Sensors.measure does the counting.
+        self._sensor_measure = self._sensors.measure if self._track_angles else None
         self.reset(0)
 
     def reset(self, seed: int = 0) -> None:
@@ -284,11 +299,12 @@ class Plant:
         self._stop_time = math.nan
         self.substeps_taken = 0
         self._sensors.reset(self.seed, (0.0, 0.0), (w0, w0))
-        self._enter_segment(0)
-        self._evaluate()
+        self._next_noise = self._sensors.noise.__next__ if self.config.sensor_noise and not self._track_angles else None
         # Drawn by the first measure() or step(), not here: a plant is often reset twice before it
         # rolls (at construction, then with the run's seed), and a draw may fetch a block of noise.
         self._measurement = None
+        self._enter_segment(0)
+        self._evaluate((math.nan, math.nan))  # no command led to touchdown
 
     @property
     def step_index(self) -> int:
@@ -303,7 +319,7 @@ class Plant:
     @property
     def position(self) -> float:
         """Distance rolled at the current step, m."""
-        return self._state[0]
+        return self._row[3]
 
     @property
     def segment(self) -> int:
@@ -339,14 +355,16 @@ class Plant:
         """Make segment ``index`` current: its curves for the step and the position where the next begins."""
         self._segment = index
         self._next_start = self._starts[index + 1] if index + 1 < len(self._starts) else math.inf
-        self._curves = self._segment_curves[index]
+        self._curves = curves = self._segment_curves[index]
+        self._symmetric = curves[:3] == curves[3:]  # the same curve under both wheels
         self._slopes = self._segment_slopes[index]
 
-    def _evaluate(self) -> None:
-        """Tire forces, slip, friction and load at the current state, and the sub-step count of the next step.
+    def _evaluate(self, command: tuple[float, float]) -> None:
+        """Tire forces, slip, friction and load at the current state, the row, and the next sub-step count.
 
         The same arithmetic as the end of each sub-step in :meth:`step` (which does it inline); needed
         at touchdown and when a step enters a new segment, whose curves the step did not use.
+        ``command`` is the one that led to this step (see :meth:`record`).
         """
         _, _, _, _, _, r, load_static, load_lift, _ = self._step_constants
         l1, nl2, l3, q1, nq2, q3 = self._curves
@@ -371,7 +389,9 @@ class Plant:
             er = math.exp(-(nq2 * sr))
             mr = q1 * (er - 1.0) - q3 * sr
         self._state = (x, v, wl, wr, tl, tr, ml * fz, mr * fz, vv)
-        self._row = (self._t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment)
+        m = self._measurement
+        measured = _NO_MEASUREMENT if m is None else (m.speed, *m.wheel_rates, *m.torques)
+        self._row = (*command, self._t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment, *measured)
         self._n_sub = self._substep_count(el, er, fz, v)
 
     def _substep_count(self, el: float, er: float, fz: float, v: float) -> int:
@@ -401,17 +421,13 @@ class Plant:
         """Draw the measurement of the current step, exactly once per step: the noise stream and the
         encoder advance with it. Steps after the first draw the next one at their end, inline."""
         _, v, wl, wr, tl, tr, _, _, _ = self._state
-        sensor_measure = self._sensor_measure
-        if sensor_measure is None:
-            m = Measurement(self._k, self._t, v, (wl, wr), (tl, tr))
-        else:
-            m = sensor_measure(self._k, self._t, v, self._angle, (wl, wr), (tl, tr))
-        self._measurement = m
+        m = self._measurement = self._sensors.measure(self._k, self._t, v, self._angle, (wl, wr), (tl, tr))
+        self._row = (*self._row[:_MEASURED_START], m.speed, *m.wheel_rates, *m.torques)
         return m
 
     def truth(self) -> Truth:
         """Ground truth at the current step."""
-        _, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, seg = self._row
+        x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, seg = self._row[3:_MEASURED_START]
         lam_opt, mu_opt = self._optimum[seg]
         return Truth(
             step=self._k,
@@ -430,7 +446,15 @@ class Plant:
 
     def record(self) -> tuple:
         """Flat row of the current truth for fast logging (see ``landing.TRUTH_COLUMNS``)."""
-        return self._row  # built once per step by step() (a tuple: safe to share)
+        return self._row[_TRUTH_START:_MEASURED_START]
+
+    def log_row(self) -> tuple:
+        """The command that led to this step, the truth and the measurement in one flat row (``LOG_COLUMNS``).
+
+        Built once per step by :meth:`step` (a tuple: safe to share); the command is NaN at touchdown,
+        and the measurement NaN until it is drawn (by :meth:`measure` or :meth:`step`).
+        """
+        return self._row
 
     def check_command(self, command: Sequence[float]) -> tuple[float, float]:
         """The command as two floats, N m.
@@ -507,9 +531,11 @@ class Plant:
         cl = left if left < tmax else tmax
         cr = right if right < tmax else tmax
         n = self._n_sub
-        h, h2, h6, decay_half, decay_full, hj, h2j, h6j, hm, h2m, h6m = (
-            self._one_substep if n == 1 else self._substeps(n)
-        )
+        if n == 1:
+            sub = self._one_substep
+        else:  # _substeps(n), its cache read inline (a stiff roll takes this branch every step)
+            sub = self._substep_cache.get(n) or self._substeps(n)
+        h, h2, h6, decay_half, decay_full, hj, h2j, h6j, hm, h2m, h6m = sub
         # Everything below is the simulator's cost: every name is a local, and the right-hand side
         # (eqs. 1-4) is written out where it is evaluated instead of called, saving a call and a
         # tuple per evaluation. The four evaluations of a sub-step are the stages 2, 3, 4 and the
@@ -530,146 +556,232 @@ class Plant:
         x_old, v_old = x, v
         al_, ar_ = self._angle
         remaining = n  # a countdown: cheaper than creating a range per step for the usual n = 1
-        try:
-            while remaining:
-                remaining -= 1
-                # Actuator output at the stage times (t, t + h/2, t + h). Inside the band it is a plain
-                # lag (the usual case); lag_response handles the ramp at the rate limit.
-                e = cl - tl
-                if e >= nband and e <= band:
-                    tlh, tl1 = cl - e * decay_half, cl - e * decay_full
-                else:
-                    tlh = lag_response(tl, cl, h2, decay_half, tau, rate)
-                    tl1 = lag_response(tl, cl, h, decay_full, tau, rate)
-                e = cr - tr
-                if e >= nband and e <= band:
-                    trh, tr1 = cr - e * decay_half, cr - e * decay_full
-                else:
-                    trh = lag_response(tr, cr, h2, decay_half, tau, rate)
-                    tr1 = lag_response(tr, cr, h, decay_full, tau, rate)
+        # A symmetric step: both wheels in the same state, on the same surface, under the same
+        # command, go through the same arithmetic, so their results are equal bit for bit and one
+        # wheel is integrated for both (a third less work per sub-step). Every roll on a uniform
+        # runway under a law that commands both wheels alike (truth runs of a symmetric law, open
+        # loop) stays symmetric throughout. The loop is the two-wheel loop below with the right
+        # wheel's lines left out (test_symmetric_step_equals_the_two_wheel_step holds them equal).
+        if wl == wr and tl == tr and cl == cr and al_ == ar_ and self._symmetric:
+            try:
+                while remaining:
+                    remaining -= 1
+                    e = cl - tl
+                    if e >= nband and e <= band:
+                        tlh, tl1 = cl - e * decay_half, cl - e * decay_full
+                    else:
+                        tlh = lag_response(tl, cl, h2, decay_half, tau, rate)
+                        tl1 = lag_response(tl, cl, h, decay_full, tau, rate)
+                    q1l = r * fl - tl
+                    if wl <= 0.0 and q1l < 0.0:
+                        q1l = 0.0
+                    p1 = fl + fl + k_drag * vv
+                    v2, wl2 = v + h2m * p1, wl + h2j * q1l
+                    vv = v2 * v2
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    lam = 1.0 - wl2 * (r / v2)
+                    if lam >= 0.0:
+                        fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                    else:
+                        fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                    q2l = r * fl - tlh
+                    if wl2 <= 0.0 and q2l < 0.0:
+                        q2l = 0.0
+                    p2 = fl + fl + k_drag * vv
+                    v3, wl3 = v + h2m * p2, wl + h2j * q2l
+                    vv = v3 * v3
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    lam = 1.0 - wl3 * (r / v3)
+                    if lam >= 0.0:
+                        fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                    else:
+                        fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                    q3l = r * fl - tlh
+                    if wl3 <= 0.0 and q3l < 0.0:
+                        q3l = 0.0
+                    p3 = fl + fl + k_drag * vv
+                    v4, wl4 = v + hm * p3, wl + hj * q3l
+                    vv = v4 * v4
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    lam = 1.0 - wl4 * (r / v4)
+                    if lam >= 0.0:
+                        fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                    else:
+                        fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                    q4l = r * fl - tl1
+                    if wl4 <= 0.0 and q4l < 0.0:
+                        q4l = 0.0
+                    p4 = fl + fl + k_drag * vv
+                    x += h6 * (v + 2.0 * (v2 + v3) + v4)
+                    if track_angles:
+                        al_ += h6 * (wl + 2.0 * (wl2 + wl3) + wl4)
+                    v += h6m * (p1 + 2.0 * (p2 + p3) + p4)
+                    wl += h6j * (q1l + 2.0 * (q2l + q3l) + q4l)
+                    if wl < 0.0:
+                        wl = 0.0
+                    tl = tl1
+                    vv = v * v
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    sl = 1.0 - wl * (r / v)
+                    if sl >= 0.0:
+                        el = exp(nl2 * sl)
+                        ml = l1 * (1.0 - el) - l3 * sl
+                    else:
+                        el = exp(-(nl2 * sl))
+                        ml = l1 * (el - 1.0) - l3 * sl
+                    fl = ml * fz
+                wr, tr, fr, sr, mr, er, ar_ = wl, tl, fl, sl, ml, el, al_
+            except (ZeroDivisionError, OverflowError):
+                v = math.nan  # diverged: fails the test below
+        else:
+            try:
+                while remaining:
+                    remaining -= 1
+                    # Actuator output at the stage times (t, t + h/2, t + h). Inside the band it is a plain
+                    # lag (the usual case); lag_response handles the ramp at the rate limit.
+                    e = cl - tl
+                    if e >= nband and e <= band:
+                        tlh, tl1 = cl - e * decay_half, cl - e * decay_full
+                    else:
+                        tlh = lag_response(tl, cl, h2, decay_half, tau, rate)
+                        tl1 = lag_response(tl, cl, h, decay_full, tau, rate)
+                    e = cr - tr
+                    if e >= nband and e <= band:
+                        trh, tr1 = cr - e * decay_half, cr - e * decay_full
+                    else:
+                        trh = lag_response(tr, cr, h2, decay_half, tau, rate)
+                        tr1 = lag_response(tr, cr, h, decay_full, tau, rate)
 
-                # Stage 1 at (v, wl, wr), torques (tl, tr), from the forces already evaluated there.
-                q1l = r * fl - tl
-                if wl <= 0.0 and q1l < 0.0:
-                    q1l = 0.0
-                q1r = r * fr - tr
-                if wr <= 0.0 and q1r < 0.0:
-                    q1r = 0.0
-                p1 = fl + fr + k_drag * vv
+                    # Stage 1 at (v, wl, wr), torques (tl, tr), from the forces already evaluated there.
+                    q1l = r * fl - tl
+                    if wl <= 0.0 and q1l < 0.0:
+                        q1l = 0.0
+                    q1r = r * fr - tr
+                    if wr <= 0.0 and q1r < 0.0:
+                        q1r = 0.0
+                    p1 = fl + fr + k_drag * vv
 
-                # Stage 2 at the half step along stage 1, torques (tlh, trh).
-                v2, wl2, wr2 = v + h2m * p1, wl + h2j * q1l, wr + h2j * q1r
-                vv = v2 * v2
-                fz = load_static - load_lift * vv
-                if fz < 0.0:
-                    fz = 0.0
-                ratio = r / v2
-                lam = 1.0 - wl2 * ratio
-                if lam >= 0.0:
-                    fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
-                else:
-                    fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
-                lam = 1.0 - wr2 * ratio
-                if lam >= 0.0:
-                    fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
-                else:
-                    fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
-                q2l = r * fl - tlh
-                if wl2 <= 0.0 and q2l < 0.0:
-                    q2l = 0.0
-                q2r = r * fr - trh
-                if wr2 <= 0.0 and q2r < 0.0:
-                    q2r = 0.0
-                p2 = fl + fr + k_drag * vv
+                    # Stage 2 at the half step along stage 1, torques (tlh, trh).
+                    v2, wl2, wr2 = v + h2m * p1, wl + h2j * q1l, wr + h2j * q1r
+                    vv = v2 * v2
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    ratio = r / v2
+                    lam = 1.0 - wl2 * ratio
+                    if lam >= 0.0:
+                        fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                    else:
+                        fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                    lam = 1.0 - wr2 * ratio
+                    if lam >= 0.0:
+                        fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
+                    else:
+                        fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
+                    q2l = r * fl - tlh
+                    if wl2 <= 0.0 and q2l < 0.0:
+                        q2l = 0.0
+                    q2r = r * fr - trh
+                    if wr2 <= 0.0 and q2r < 0.0:
+                        q2r = 0.0
+                    p2 = fl + fr + k_drag * vv
 
-                # Stage 3 at the half step along stage 2, torques (tlh, trh).
-                v3, wl3, wr3 = v + h2m * p2, wl + h2j * q2l, wr + h2j * q2r
-                vv = v3 * v3
-                fz = load_static - load_lift * vv
-                if fz < 0.0:
-                    fz = 0.0
-                ratio = r / v3
-                lam = 1.0 - wl3 * ratio
-                if lam >= 0.0:
-                    fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
-                else:
-                    fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
-                lam = 1.0 - wr3 * ratio
-                if lam >= 0.0:
-                    fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
-                else:
-                    fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
-                q3l = r * fl - tlh
-                if wl3 <= 0.0 and q3l < 0.0:
-                    q3l = 0.0
-                q3r = r * fr - trh
-                if wr3 <= 0.0 and q3r < 0.0:
-                    q3r = 0.0
-                p3 = fl + fr + k_drag * vv
+                    # Stage 3 at the half step along stage 2, torques (tlh, trh).
+                    v3, wl3, wr3 = v + h2m * p2, wl + h2j * q2l, wr + h2j * q2r
+                    vv = v3 * v3
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    ratio = r / v3
+                    lam = 1.0 - wl3 * ratio
+                    if lam >= 0.0:
+                        fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                    else:
+                        fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                    lam = 1.0 - wr3 * ratio
+                    if lam >= 0.0:
+                        fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
+                    else:
+                        fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
+                    q3l = r * fl - tlh
+                    if wl3 <= 0.0 and q3l < 0.0:
+                        q3l = 0.0
+                    q3r = r * fr - trh
+                    if wr3 <= 0.0 and q3r < 0.0:
+                        q3r = 0.0
+                    p3 = fl + fr + k_drag * vv
 
-                # Stage 4 at the full step along stage 3, torques (tl1, tr1).
-                v4, wl4, wr4 = v + hm * p3, wl + hj * q3l, wr + hj * q3r
-                vv = v4 * v4
-                fz = load_static - load_lift * vv
-                if fz < 0.0:
-                    fz = 0.0
-                ratio = r / v4
-                lam = 1.0 - wl4 * ratio
-                if lam >= 0.0:
-                    fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
-                else:
-                    fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
-                lam = 1.0 - wr4 * ratio
-                if lam >= 0.0:
-                    fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
-                else:
-                    fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
-                q4l = r * fl - tl1
-                if wl4 <= 0.0 and q4l < 0.0:
-                    q4l = 0.0
-                q4r = r * fr - tr1
-                if wr4 <= 0.0 and q4r < 0.0:
-                    q4r = 0.0
-                p4 = fl + fr + k_drag * vv
+                    # Stage 4 at the full step along stage 3, torques (tl1, tr1).
+                    v4, wl4, wr4 = v + hm * p3, wl + hj * q3l, wr + hj * q3r
+                    vv = v4 * v4
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    ratio = r / v4
+                    lam = 1.0 - wl4 * ratio
+                    if lam >= 0.0:
+                        fl = (l1 * (1.0 - exp(nl2 * lam)) - l3 * lam) * fz
+                    else:
+                        fl = (l1 * (exp(-(nl2 * lam)) - 1.0) - l3 * lam) * fz
+                    lam = 1.0 - wr4 * ratio
+                    if lam >= 0.0:
+                        fr = (q1 * (1.0 - exp(nq2 * lam)) - q3 * lam) * fz
+                    else:
+                        fr = (q1 * (exp(-(nq2 * lam)) - 1.0) - q3 * lam) * fz
+                    q4l = r * fl - tl1
+                    if wl4 <= 0.0 and q4l < 0.0:
+                        q4l = 0.0
+                    q4r = r * fr - tr1
+                    if wr4 <= 0.0 and q4r < 0.0:
+                        q4r = 0.0
+                    p4 = fl + fr + k_drag * vv
 
-                x += h6 * (v + 2.0 * (v2 + v3) + v4)
-                if track_angles:
-                    al_ += h6 * (wl + 2.0 * (wl2 + wl3) + wl4)
-                    ar_ += h6 * (wr + 2.0 * (wr2 + wr3) + wr4)
-                v += h6m * (p1 + 2.0 * (p2 + p3) + p4)
-                wl += h6j * (q1l + 2.0 * (q2l + q3l) + q4l)
-                wr += h6j * (q1r + 2.0 * (q2r + q3r) + q4r)
-                # A stage may overshoot a stopping wheel slightly below zero; the brake holds it at 0.
-                if wl < 0.0:
-                    wl = 0.0
-                if wr < 0.0:
-                    wr = 0.0
-                tl, tr = tl1, tr1
+                    x += h6 * (v + 2.0 * (v2 + v3) + v4)
+                    if track_angles:
+                        al_ += h6 * (wl + 2.0 * (wl2 + wl3) + wl4)
+                        ar_ += h6 * (wr + 2.0 * (wr2 + wr3) + wr4)
+                    v += h6m * (p1 + 2.0 * (p2 + p3) + p4)
+                    wl += h6j * (q1l + 2.0 * (q2l + q3l) + q4l)
+                    wr += h6j * (q1r + 2.0 * (q2r + q3r) + q4r)
+                    # A stage may overshoot a stopping wheel slightly below zero; the brake holds it at 0.
+                    if wl < 0.0:
+                        wl = 0.0
+                    if wr < 0.0:
+                        wr = 0.0
+                    tl, tr = tl1, tr1
 
-                # The evaluation at the new state (as _evaluate), keeping slip, friction and
-                # exp(-b2 |lambda|) for the step's outputs and sub-step count.
-                vv = v * v
-                fz = load_static - load_lift * vv
-                if fz < 0.0:
-                    fz = 0.0
-                ratio = r / v
-                sl = 1.0 - wl * ratio
-                if sl >= 0.0:
-                    el = exp(nl2 * sl)
-                    ml = l1 * (1.0 - el) - l3 * sl
-                else:
-                    el = exp(-(nl2 * sl))
-                    ml = l1 * (el - 1.0) - l3 * sl
-                sr = 1.0 - wr * ratio
-                if sr >= 0.0:
-                    er = exp(nq2 * sr)
-                    mr = q1 * (1.0 - er) - q3 * sr
-                else:
-                    er = exp(-(nq2 * sr))
-                    mr = q1 * (er - 1.0) - q3 * sr
-                fl, fr = ml * fz, mr * fz
-        except (ZeroDivisionError, OverflowError):
-            v = math.nan  # diverged: fails the test below
+                    # The evaluation at the new state (as _evaluate), keeping slip, friction and
+                    # exp(-b2 |lambda|) for the step's outputs and sub-step count.
+                    vv = v * v
+                    fz = load_static - load_lift * vv
+                    if fz < 0.0:
+                        fz = 0.0
+                    ratio = r / v
+                    sl = 1.0 - wl * ratio
+                    if sl >= 0.0:
+                        el = exp(nl2 * sl)
+                        ml = l1 * (1.0 - el) - l3 * sl
+                    else:
+                        el = exp(-(nl2 * sl))
+                        ml = l1 * (el - 1.0) - l3 * sl
+                    sr = 1.0 - wr * ratio
+                    if sr >= 0.0:
+                        er = exp(nq2 * sr)
+                        mr = q1 * (1.0 - er) - q3 * sr
+                    else:
+                        er = exp(-(nq2 * sr))
+                        mr = q1 * (er - 1.0) - q3 * sr
+                    fl, fr = ml * fz, mr * fz
+            except (ZeroDivisionError, OverflowError):
+                v = math.nan  # diverged: fails the test below
         self.substeps_taken += n
         # Finite (NaN fails every comparison) and still rolling; else the last finite state is kept.
         total = x + v + wl + wr
@@ -681,23 +793,30 @@ class Plant:
         k = self._k = self._k + 1
         t = self._t = k * self.dt
         self._state = (x, v, wl, wr, tl, tr, fl, fr, vv)
-        w, torque = (wl, wr), (tl, tr)
         # The next step's measurement, drawn now (as _measure): every step draws once, measured or not.
         sensor_measure = self._sensor_measure
         if sensor_measure is None:
-            m = new_measurement(Measurement)  # Measurement(k, t, v, w, torque), see new_measurement
+            next_noise = self._next_noise
+            if next_noise is None:  # ideal sensors: the truth
+                m_v, m_wl, m_wr, m_tl, m_tr = v, wl, wr, tl, tr
+            else:  # Sensors.measure without an encoder, inline
+                noise = next_noise()
+                m_v, m_wl, m_wr = v + noise[0], wl + noise[1], wr + noise[2]
+                m_tl, m_tr = tl + noise[3], tr + noise[4]
+            m = new_measurement(Measurement)  # Measurement(k, t, m_v, ...), see new_measurement
             m.step = k
             m.time = t
-            m.speed = v
-            m.wheel_rates = w
-            m.torques = torque
-            self._measurement = m
+            m.speed = m_v
+            m.wheel_rates = (m_wl, m_wr)
+            m.torques = (m_tl, m_tr)
         else:
-            if track_angles:
-                self._angle = (al_, ar_)
-            self._measurement = sensor_measure(k, t, v, self._angle, w, torque)
+            self._angle = (al_, ar_)
+            m = sensor_measure(k, t, v, self._angle, (wl, wr), (tl, tr))
+            m_v, (m_wl, m_wr), (m_tl, m_tr) = m.speed, m.wheel_rates, m.torques
+        self._measurement = m
         if x < self._next_start:
-            self._row = (t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment)
+            self._row = (left, right, t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment,
+                         m_v, m_wl, m_wr, m_tl, m_tr)  # fmt: skip
             # _substep_count, inline.
             b12l, b3l, b12r, b3r = self._slopes
             slope_l = b12l * el - b3l
@@ -719,7 +838,7 @@ class Plant:
             while seg + 1 < len(self._starts) and x >= self._starts[seg + 1]:
                 seg += 1
             self._enter_segment(seg)
-            self._evaluate()
+            self._evaluate((left, right))
         if v <= self._stop_speed:
             self._finish_at_stop(v_old, x_old)
         elif k >= self._max_steps:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +91,14 @@ class Sensors:
         Plant step, s (the encoder differences counts over one step).
     enabled : bool
         False gives ideal sensors (truth runs): no noise, no quantization.
+
+    Attributes
+    ----------
+    noise : iterator of tuple of float
+        The noise of each step in turn, already scaled: sigma_i z_i of (speed m/s, rates rad/s
+        left, right, torques N m left, right); :meth:`reset` restarts it. :meth:`measure` takes one
+        row per call; the plant takes the rows itself when there is no encoder, adding them inline
+        on its per-step path.
     """
 
     def __init__(self, params: SensorParams, dt: float, enabled: bool) -> None:
@@ -116,19 +126,19 @@ class Sensors:
             Wheel rates at step 0, rad/s; the encoder's previous count assumes this rate before step 0.
         """
         self._rng = np.random.default_rng(seed)
-        self._noise: list[tuple[float, ...]] = []
-        self._next = NOISE_BLOCK  # the first measurement draws the first block
+        self.noise: Iterator[tuple[float, ...]] = chain.from_iterable(self._blocks())
         self._counts = [
             math.floor((a - w * self._dt) * self._counts_per_rad) for a, w in zip(angles, rates, strict=True)
         ]
 
-    def _refill(self) -> None:
-        """Draw the next block of noise, already scaled (row: sigma_i z_i of the five channels)."""
+    def _blocks(self) -> Iterator[Iterator[tuple[float, ...]]]:
+        """Blocks of NOISE_BLOCK steps of scaled noise, drawn as they are needed."""
         # A block at a time: one generator call and one scaling per NOISE_BLOCK steps, not per step;
-        # rows as tuples via the columns (half the cost of converting row by row to lists).
-        block = self._rng.standard_normal((NOISE_BLOCK, 5)) * self._sigma
-        self._noise = list(zip(*block.T.tolist(), strict=True))
-        self._next = 0
+        # rows as tuples via the columns (half the cost of converting row by row to lists). Iterated
+        # through chain, a step's row is fetched in C, with no Python call per step.
+        while True:
+            block = self._rng.standard_normal((NOISE_BLOCK, 5)) * self._sigma
+            yield zip(*block.T.tolist(), strict=True)
 
     def measure(
         self, step: int, time: float, speed: float, angles: tuple[float, float], rates: tuple[float, float],
@@ -148,11 +158,7 @@ class Sensors:
             wl = (left - self._counts[0]) * self._rate_per_count
             wr = (right - self._counts[1]) * self._rate_per_count
             self._counts = [left, right]
-        if self._next == NOISE_BLOCK:
-            self._refill()
-        i = self._next
-        self._next = i + 1
-        noise = self._noise[i]
+        noise = next(self.noise)
         m = new_measurement(Measurement)  # Measurement(step, time, ...), see new_measurement
         m.step = step
         m.time = time
