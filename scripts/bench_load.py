@@ -13,7 +13,10 @@ load) all along; ``max_time`` ends it.
 
 Reported (printed as a table and written as JSON):
 
-- the simulator's deadline misses (a step whose work ended after its period);
+- the simulator's deadline misses (a step whose work ended after its period; the schedule then
+  skips ahead, so each late step counts once, see ``ebrake_sim.sim_node.SkipAheadSchedule``),
+  the schedule slip (sum of the overruns: how far sim time fell behind wall time) and the
+  simulator's busy wall time per step (not sleeping), both from its final log line;
 - commands: steps with none, and steps whose command was sent more than one period after the
   measurement (the simulator then applied the previous one);
 - latency measurement -> command, p50 / p99 / max: the DDS source timestamp of ``/brake_command``
@@ -33,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import sys
 import time
@@ -46,6 +50,8 @@ from ebrake_tools.processes import NodeProcess
 NODES = ("sim", "estimator", "controller", "load_probe")
 PROBED = ("/wheel_states", "/friction_estimate", "/brake_command")
 SAMPLE_EVERY_S = 5.0
+PROBE_BATCH_S = 0.01
+"""Sleep of the probe after each batch of messages, wall s (history depth 10000 holds 10 s at 1 kHz)."""
 
 
 CLOCK_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
@@ -109,7 +115,10 @@ def run_probe(out: Path) -> int:
 
     It waits on its subscriptions directly and takes each message with its DDS info (the
     mechanism of ``ebrake_sim.wait_set``): an executor turn per message would cost it a third of
-    a core at this rate, taken from the nodes under test.
+    a core at this rate, taken from the nodes under test. After each wake-up it sleeps
+    ``PROBE_BATCH_S`` so that it takes messages in batches instead of waking for every one: the
+    stamps it keeps are set by DDS (source: at the publish; reception: by the transport's
+    listener thread when the sample arrives), so batching delays none of them.
     """
     import signal
 
@@ -146,6 +155,7 @@ def run_probe(out: Path) -> int:
                 while (taken := sub.handle.take_message(sub.msg_type, False)) is not None:
                     msg, info = taken
                     append((msg.step, info["source_timestamp"], info["received_timestamp"]))
+            time.sleep(PROBE_BATCH_S)
     finally:
         np.savez(out, **{topic.strip("/"): np.array(r, dtype=np.int64).reshape(-1, 3) for topic, r in rows.items()})
         node.destroy_node()
@@ -191,6 +201,18 @@ def analyse(probe: Path, rate_hz: float) -> dict:
     }
 
 
+SIM_SUMMARY = re.compile(r"(\d+) us/step busy in the sim;.* schedule slip ([0-9.]+) s")
+"""The simulator's final log line: wall time per step not spent sleeping or waiting, and the schedule slip."""
+
+
+def sim_summary(log: Path) -> dict[str, float]:
+    """Busy time per step (us) and schedule slip (s) from the simulator's log; empty if the line is not there."""
+    match = SIM_SUMMARY.search(log.read_text(errors="replace")) if log.exists() else None
+    if match is None:
+        return {}
+    return {"sim_busy_us_per_step": int(match[1]), "schedule_slip_s": float(match[2])}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--duration", type=float, default=60.0, help="sim (= wall) seconds of the roll")
@@ -229,7 +251,9 @@ def main(argv: list[str] | None = None) -> int:
         "real_time_factor": round(run.real_time_factor, 4),
         "steps": int(status.step),
         "deadline_misses": int(status.deadline_misses),
+        "deadline_miss_percent": round(100 * int(status.deadline_misses) / max(int(status.step), 1), 3),
         "end_reason": str(status.reason),
+        **sim_summary(args.out / "logs" / "sim.log"),
     }
     figures.update(analyse(probe, args.rate))
     rss = {}

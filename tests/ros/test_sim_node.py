@@ -13,12 +13,15 @@ import time
 import numpy as np
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, Measurement, simulate_landing
 from ebrake_sim.laws import SlipPI
+from ebrake_sim.sim_node import SkipAheadSchedule
 from ebrake_tools.graph import wait_for_publishers
 from ebrake_tools.processes import start_node
 
@@ -121,13 +124,48 @@ def test_lockstep_trajectory_equals_in_process_run(ros_env, test_node, tmp_path)
     assert set(reference.surface[:, 0]) == {"dry", "snow", "wet"}
 
 
+def test_skip_ahead_schedule_counts_a_late_step_once():
+    dt = 1e-3
+    schedule = SkipAheadSchedule(dt, start=10.0)
+    assert schedule.wait(10.0004) == pytest.approx(0.0006)  # step 0 on time: the rest of its period
+    schedule.advance()
+    # Step 1 (due 10.002) ends 20 periods late: one miss, the overrun is the slip, no waiting.
+    assert schedule.wait(10.022) == 0.0
+    assert (schedule.misses, schedule.slip, schedule.last_overrun) == (1, pytest.approx(0.020), pytest.approx(0.020))
+    # The following steps get full periods from there; an anchored schedule (step k due at
+    # 10 + (k + 1) dt) would count each of them late until about step 21.
+    for k in range(2, 30):
+        schedule.advance()
+        assert schedule.wait(10.022 + (k - 2) * dt + 0.0002) == pytest.approx(dt - 0.0002), k
+    assert schedule.misses == 1 and schedule.slip == pytest.approx(0.020)
+    schedule.advance()
+    schedule.wait(schedule.deadline + 0.003)
+    assert (schedule.misses, schedule.slip) == (2, pytest.approx(0.023))
+    with pytest.raises(ValueError, match="period"):
+        SkipAheadSchedule(0.0, start=0.0)
+
+
 def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, tmp_path):
     statuses: list[SimStatus] = []
+    clocks: list[int] = []
+    diagnostics: dict[int, dict[str, str]] = {}  # stamp (ns) -> the simulator's key/values
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name == "sim: inputs":
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                diagnostics[stamp] = {v.key: v.value for v in status.values}
+
     test_node.create_subscription(SimStatus, "/sim_status", statuses.append, QOS)
+    test_node.create_subscription(
+        Clock, "/clock", lambda m: clocks.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec), QOS
+    )
+    test_node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, QOS)
     sim = start_node(
         "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
-        params={"mode": "wall_clock", "rate_hz": 100.0, "max_time": 0.5, "min_subscribers": 0},
+        params={"mode": "wall_clock", "rate_hz": 1000.0, "max_time": 0.5, "min_subscribers": 0},
     )  # fmt: skip
+    end_ns = 500_000_000
     try:
         wait_for_publishers(test_node, "/sim_status", 1, timeout=30.0)
         deadline = time.monotonic() + 30.0
@@ -135,13 +173,23 @@ def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, 
             assert time.monotonic() < deadline and sim.returncode in (None, 0), sim.log_tail()
             rclpy.spin_once(test_node, timeout_sec=0.05)
         assert sim.wait(timeout=10.0) == 0, sim.log_tail()
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline and not (end_ns in diagnostics and clocks and clocks[-1] == end_ns):
+            rclpy.spin_once(test_node, timeout_sec=0.05)
     finally:
         sim.stop()
     final = statuses[-1]
     assert final.state == SimStatus.STATE_ABORTED and final.reason == "max_time"
-    assert final.step == 50 and final.elapsed == pytest.approx(0.5)
+    assert final.step == 500 and final.elapsed == pytest.approx(0.5)
     assert final.deadline_misses <= final.step
     assert "deadline misses" in sim.log_tail(5)
+    # In real time /clock goes out every WALL_CLOCK_PERIOD_S of sim time (10 ms, every 10th step) and at
+    # the end; the first ones may go before this node's reader is matched (min_subscribers 0).
+    assert len(clocks) >= 25 and clocks == list(range(clocks[0], end_ns + 1, 10_000_000)), clocks
+    final_diagnostics = diagnostics[end_ns]
+    slip = float(final_diagnostics["schedule_slip_s"])
+    assert int(final_diagnostics["deadline_misses"]) == final.deadline_misses
+    assert slip >= 0.0 and (slip > 0.0) == (final.deadline_misses > 0)
 
 
 @pytest.mark.parametrize(

@@ -13,9 +13,15 @@ Before step 0 the node waits up to ``start_timeout`` for a publisher on /brake_c
 ``min_subscribers`` subscribers on /wheel_states and /ground_speed, so nothing of step 0 is lost
 to discovery.
 
-Wall-clock mode (real time): step k is published at wall time t0 + k dt, the newest
-command received for a step <= k is applied, and a step whose work ends after its
-period is a deadline miss (``deadline_misses``).
+Wall-clock mode (real time): each step gets one period dt of wall time; the newest command
+received for a step <= k by the end of step k's period is applied. A step whose publishing ends
+after its period is a deadline miss (``deadline_misses``) and the schedule skips ahead
+(:class:`SkipAheadSchedule`): the late step is applied at once and the next period starts then,
+so one late step costs one miss (not a run of them while a fixed schedule catches up) and sim
+time falls behind wall time by the overrun, summed in ``schedule_slip`` (wall s, on
+``/diagnostics`` and in the final log line).
+/clock goes out every ``WALL_CLOCK_PERIOD_S`` of sim time only: in real time the consumers' ROS
+time needs no step resolution, and each /clock message wakes every ``use_sim_time`` node.
 
 The node stamps every message with plant time t_k = k dt and publishes /clock; it is the
 clock, so its own node clock ignores ``use_sim_time``. At the end of the roll the final
@@ -62,9 +68,11 @@ STATUS_ACK_TIMEOUT_S = 0.5
 """How long the final status may take to be acknowledged by subscribers before exit, s (a bounded
 linger for retransmissions; Fast DDS acknowledges the last samples only at its next heartbeat)."""
 SERVICE_EVERY = 256
+"""Steps between two turns of the executor (parameter services, graph events) during the roll."""
 STATUS_EVERY = 100
 """Steps between two RUNNING /sim_status messages (progress only; the final status is always sent)."""
-"""Steps between two turns of the executor (parameter services, graph events) during the roll."""
+WALL_CLOCK_PERIOD_S = 0.01
+"""Wall-clock mode: sim time between two /clock messages, s (lockstep sends one every step)."""
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -111,6 +119,53 @@ def _stamp(stamp: Time, nanoseconds: int) -> None:
     stamp.sec, stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
 
 
+class SkipAheadSchedule:
+    """Wall-clock schedule of the steps: one period each; a late step restarts the schedule instead of catching up.
+
+    A schedule anchored at the start (step k due at t0 + (k + 1) dt) gives the steps after a late
+    one shortened periods until it has caught up; at a per-step cost near the period each of them
+    is late too, so one stall shows as a run of misses and the measurements of that run go out in
+    a burst. Here the late step counts once: the next period starts when the late step is checked,
+    and the overrun is added to ``slip``, by which sim time then trails wall time (the policy of
+    real-time loops that drop a missed cycle rather than run it late).
+
+    Parameters
+    ----------
+    period : float
+        Step period dt, wall s (> 0).
+    start : float
+        Wall time at which step 0's period begins, s (``time.monotonic``).
+    """
+
+    def __init__(self, period: float, start: float) -> None:
+        if not period > 0.0:
+            raise ValueError(f"period must be > 0 s, got {period!r}")
+        self.period = period
+        self.deadline = start + period
+        """End of the current step's period, wall s."""
+        self.misses = 0
+        """Steps whose work was not done by the end of their period."""
+        self.slip = 0.0
+        """Sum of the overruns, wall s: how far sim time trails wall time."""
+        self.last_overrun = 0.0
+        """Overrun of the latest late step, wall s."""
+
+    def wait(self, now: float) -> float:
+        """Wall seconds left in the current period at ``now`` (0 and one miss counted if it is over)."""
+        left = self.deadline - now
+        if left >= 0.0:
+            return left
+        self.misses += 1
+        self.last_overrun = -left
+        self.slip -= left
+        self.deadline = now
+        return 0.0
+
+    def advance(self) -> None:
+        """Start the next step's period where the current one ends."""
+        self.deadline += self.period
+
+
 class SimNode(Node):
     """The ``ebrake_sim`` node; :meth:`run` simulates the whole roll and returns the exit status.
 
@@ -150,6 +205,7 @@ class SimNode(Node):
         guard_parameters(self, self.guard, lambda name: True)
         self.plant.reset(p["seed"])
         self._step_ns = 1e9 / config.rate_hz
+        self._clock_every = 1 if self._mode == "lockstep" else max(1, round(WALL_CLOCK_PERIOD_S * config.rate_hz))
 
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
@@ -179,7 +235,9 @@ class SimNode(Node):
         self.missed_steps = 0
         self.rejected_commands = 0
         self.stale_commands = 0
-        self.deadline_misses = 0
+        self.schedule: SkipAheadSchedule | None = None
+        """Wall-clock mode: the step schedule (deadline misses and slip), set when the roll starts."""
+        self._warned_at = -math.inf
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
         # The roll waits on the command subscription alone (see ebrake_sim.wait_set for why).
@@ -189,6 +247,16 @@ class SimNode(Node):
             f"scenario {self.plant.scenario.name!r}, aircraft {self.plant.aircraft.name!r}, mode {self._mode},"
             f" {config.rate_hz:g} Hz, seed {self.plant.seed}, sensor noise {'on' if config.sensor_noise else 'off'}"
         )
+
+    @property
+    def deadline_misses(self) -> int:
+        """Wall-clock mode: steps that overran their period (0 in lockstep)."""
+        return self.schedule.misses if self.schedule is not None else 0
+
+    @property
+    def schedule_slip(self) -> float:
+        """Wall-clock mode: wall s by which sim time trails wall time after the overruns (0 in lockstep)."""
+        return self.schedule.slip if self.schedule is not None else 0.0
 
     def _on_command(self, msg: BrakeCommand) -> None:
         k = self.plant.step_index
@@ -235,9 +303,10 @@ class SimNode(Node):
         m = plant.measure()
         t = plant.truth()
 
-        clock = self._msg_clock
-        _stamp(clock.clock, ns)
-        self._pub_clock.publish(clock)
+        if k % self._clock_every == 0 or state != SimStatus.STATE_RUNNING:
+            clock = self._msg_clock
+            _stamp(clock.clock, ns)
+            self._pub_clock.publish(clock)
 
         speed = self._msg_speed
         _stamp(speed.header.stamp, ns)
@@ -289,6 +358,7 @@ class SimNode(Node):
         self._pub_status.publish(status)
         extra = {"missed_steps": self.missed_steps, "stale_commands": self.stale_commands}
         extra["deadline_misses"] = self.deadline_misses
+        extra["schedule_slip_s"] = round(self.schedule_slip, 6)
         self._pub_diag.publish(self.guard.diagnostics(ns, extra))
 
     def _wait_for_graph(self) -> bool:
@@ -340,7 +410,8 @@ class SimNode(Node):
             f" stopping distance {plant.stopping_distance:.2f} m, time {plant.stopping_time:.3f} s;"
             f" {steps / wall if wall > 0 else math.inf:.0f} steps/s wall,"
             f" {busy / max(steps, 1) * 1e6:.0f} us/step busy in the sim; missed {self.missed_steps},"
-            f" rejected {self.rejected_commands}, stale {self.stale_commands}, deadline misses {self.deadline_misses}"
+            f" rejected {self.rejected_commands}, stale {self.stale_commands}, deadline misses {self.deadline_misses},"
+            f" schedule slip {self.schedule_slip:.6f} s"
         )
         return 1 if plant.reason not in (REASON_STOPPED, "max_time") else 0
 
@@ -355,11 +426,11 @@ class SimNode(Node):
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0:
                     self.missed_steps += 1
-                    self.get_logger().warning(
-                        f"step {plant.step_index}: no brake command within {timeout} s, holding"
-                        f" {self._valid_command} ({self.missed_steps} missed so far)",
-                        throttle_duration_sec=WARN_PERIOD_S,
-                    )
+                    if self._may_warn():
+                        self.get_logger().warning(
+                            f"step {plant.step_index}: no brake command within {timeout} s, holding"
+                            f" {self._valid_command} ({self.missed_steps} missed so far)"
+                        )
                     break
                 self._wait_commands(remaining)
             plant.step(self._valid_command)
@@ -369,23 +440,39 @@ class SimNode(Node):
     def _run_wall_clock(self, start: float) -> None:
         plant, dt = self.plant, self.plant.dt
         running = SimStatus.STATE_RUNNING
+        schedule = self.schedule = SkipAheadSchedule(dt, start)
         while not plant.finished:
             self._publish_step(running)
-            # Commands arriving until the end of this period answer it; the schedule stays anchored at
-            # start, so a late step is followed by shorter waits rather than a drift of sim time.
-            deadline = start + (plant.step_index + 1) * dt
-            if time.monotonic() > deadline:
-                self.deadline_misses += 1
+            now, misses = time.monotonic(), schedule.misses
+            wait = schedule.wait(now)
+            if wait > 0.0:
+                # Commands arriving until the end of this period answer it. Sleeping to the end and
+                # then taking them costs one wake-up a step, not one per command plus a wait-set turn.
+                time.sleep(wait)
+                self._waited += time.monotonic() - now
+            elif schedule.misses > misses and self._may_warn():
                 self.get_logger().warning(
-                    f"step {plant.step_index} overran its {dt * 1e3:g} ms period"
-                    f" ({self.deadline_misses} misses so far)",
-                    throttle_duration_sec=WARN_PERIOD_S,
+                    f"step {plant.step_index} overran its {dt * 1e3:g} ms period by {schedule.last_overrun * 1e3:.3f}"
+                    f" ms ({schedule.misses} misses, schedule slip {schedule.slip:.3f} s so far)"
                 )
-            while (remaining := deadline - time.monotonic()) > 0.0:
-                self._wait_commands(remaining)
+            self._waiter.poll()
             plant.step(self._valid_command)
+            schedule.advance()
             if plant.step_index % SERVICE_EVERY == 0:
                 self._executor.spin_once(timeout_sec=0.0)
+
+    def _may_warn(self) -> bool:
+        """Whether a per-step warning may be logged now (at most one per ``WARN_PERIOD_S``).
+
+        Throttled here, not with the logger's ``throttle_duration_sec``: rclpy resolves the caller's
+        frame and source file on every call, throttled or not (about 0.3 ms of CPU here), which at 1 kHz would
+        make a late step's warning the cause of the next one's lateness.
+        """
+        now = time.monotonic()
+        if now - self._warned_at < WARN_PERIOD_S:
+            return False
+        self._warned_at = now
+        return True
 
 
 def main(args: list[str] | None = None) -> None:

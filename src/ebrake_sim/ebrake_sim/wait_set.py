@@ -45,6 +45,18 @@ class SubscriptionWaiter:
                 taken_count += 1
         return taken_count
 
+    def poll(self) -> int:
+        """Dispatch every message already received, without waiting; returns how many.
+
+        Raises
+        ------
+        ExternalShutdownException
+            If the context was shut down (SIGINT).
+        """
+        if not self._context.ok():
+            raise ExternalShutdownException()
+        return self.take_all()
+
     def spin_once(self, timeout: float) -> int:
         """Wait up to ``timeout`` wall seconds for data, then dispatch all of it; returns how many messages.
 
