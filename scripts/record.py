@@ -4,7 +4,7 @@
 Usage::
 
     python scripts/record.py --out DIR [--topics /a /b:pkg/msg/Type ...] [--storage sqlite3|mcap]
-                             [--commit-period S] [--scan-period S] [--depth N] [--status-period S]
+                             [--commit-period S] [--scan-period S] [--take-period S] [--depth N] [--status-period S]
                              [--include-hidden] [--node-name NAME] [--ros-args ...]
 
 Without ``--topics`` every topic that appears on the graph is recorded. Prints
@@ -41,6 +41,9 @@ def parse_args(argv: list[str]) -> RecorderConfig:
     parser.add_argument("--storage", choices=STORAGES, default=_DEFAULTS.storage, help="rosbag2 storage (sqlite3)")
     parser.add_argument("--commit-period", type=float, default=_DEFAULTS.commit_period, help="s between commits")
     parser.add_argument("--scan-period", type=float, default=_DEFAULTS.scan_period, help="s between graph scans")
+    parser.add_argument(
+        "--take-period", type=float, default=_DEFAULTS.take_period, help="s of sleep after a take that found messages"
+    )
     parser.add_argument("--depth", type=int, default=_DEFAULTS.depth, help="subscription history depth")
     parser.add_argument(
         "--status-period", type=float, default=_DEFAULTS.status_period, help="min s between 'acknowledged' lines"
@@ -55,6 +58,7 @@ def parse_args(argv: list[str]) -> RecorderConfig:
             storage=args.storage,
             commit_period=args.commit_period,
             scan_period=args.scan_period,
+            take_period=args.take_period,
             depth=args.depth,
             status_period=args.status_period,
             include_hidden=args.include_hidden,

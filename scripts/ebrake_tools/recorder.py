@@ -1,16 +1,18 @@
 """Record ROS topics into a rosbag2 bag: raw (serialized CDR) subscriptions, written with rosbags.
 
 The ROS side of recording: discovering topics, subscribing with a QoS that matches what the
-publishers offer, and handing the serialized messages to a writer thread that owns the bag
-(:class:`ebrake_tools.bag.CheckpointWriter`). The command line is ``scripts/record.py``.
+publishers offer, taking the serialized messages without an executor (one rcl wait set over
+every subscription, :class:`ebrake_tools.raw_waiter.RawSubscriptionWaiter`) and writing them in
+batches (:class:`ebrake_tools.bag_batch.BatchWriter`). The command line is ``scripts/record.py``.
 
-Acknowledged messages: with the sqlite3 storage the writer thread commits one transaction per
-``commit_period`` and then rewrites ``metadata.yaml``; a message counts as *acknowledged* once a
-``metadata.yaml`` on disk counts it. Such a message survives the recorder being killed at any
-later moment (it is committed, and SQLite's default ``synchronous=FULL`` has fsynced it, so it
-survives a power loss too). The recorder prints ``acknowledged <N> messages`` lines as the count
-grows. With MCAP nothing is acknowledged before the clean stop writes the file's summary; until
-then it prints ``written <N> messages`` (handed to the storage, not durable).
+Acknowledged messages: with the sqlite3 storage the recorder writes what it took in one
+transaction per ``commit_period``, commits it and then rewrites ``metadata.yaml``; a message
+counts as *acknowledged* once a ``metadata.yaml`` on disk counts it. Such a message survives
+the recorder being killed at any later moment (it is committed, and SQLite's default
+``synchronous=FULL`` has fsynced it, so it survives a power loss too). The recorder prints
+``acknowledged <N> messages`` lines as the count grows. With MCAP nothing is acknowledged
+before the clean stop writes the file's summary; until then it prints ``written <N> messages``
+(handed to the storage, not durable).
 """
 
 from __future__ import annotations
@@ -19,8 +21,9 @@ import importlib
 import sys
 import threading
 import time
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
+from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +31,6 @@ from typing import Any
 import rclpy
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from rclpy.event_handler import SubscriptionEventCallbacks, UnsupportedEventTypeError
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_endpoint_info import TopicEndpointInfo
@@ -36,8 +38,10 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.typesys import TypesysError
 
-from ebrake_tools.bag import STORAGES, CheckpointWriter, make_typestore, types_from_msg_dir
+from ebrake_tools.bag import STORAGES, make_typestore, types_from_msg_dir
+from ebrake_tools.bag_batch import BatchWriter
 from ebrake_tools.processes import NodeProcess
+from ebrake_tools.raw_waiter import RawSubscriptionWaiter, Row
 
 RECORD_SCRIPT = Path(__file__).resolve().parent.parent / "record.py"
 
@@ -93,9 +97,14 @@ class RecorderConfig:
         Wall seconds between commits (acknowledgements), s; > 0.
     scan_period : float
         Wall seconds between graph scans for topics that appeared, s; > 0.
+    take_period : float
+        Wall seconds the recorder sleeps after a take that found messages, s; >= 0 and below
+        ``commit_period``. One wake-up then takes a batch: without it every message arriving
+        wakes the recorder (about 6,000 times a second for the graph at 1 kHz), and each wake-up
+        competes for a core with the lockstep nodes. DDS holds what arrives meanwhile.
     depth : int
         History depth of each subscription, messages; >= 1. Deep, so that a burst waits in the
-        DDS reader instead of being overwritten while the executor is busy.
+        DDS reader instead of being overwritten while the recorder commits.
     status_period : float
         Minimum wall seconds between two ``acknowledged`` lines, s; >= 0.
     include_hidden : bool
@@ -109,6 +118,7 @@ class RecorderConfig:
     storage: str = "sqlite3"
     commit_period: float = 0.1
     scan_period: float = 0.5
+    take_period: float = 0.005
     depth: int = 10000
     status_period: float = 1.0
     include_hidden: bool = False
@@ -122,6 +132,11 @@ class RecorderConfig:
         for name in ("commit_period", "scan_period"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"RecorderConfig.{name} must be > 0 s, got {getattr(self, name)!r}")
+        if not 0 <= self.take_period < self.commit_period:
+            raise ValueError(
+                f"RecorderConfig.take_period must be >= 0 s and below commit_period ({self.commit_period} s),"
+                f" got {self.take_period!r}"
+            )
         if not self.status_period >= 0:
             raise ValueError(f"RecorderConfig.status_period must be >= 0 s, got {self.status_period!r}")
         if not isinstance(self.depth, int) or self.depth < 1:
@@ -189,21 +204,12 @@ def message_class(msgtype: str) -> type:
 
 
 # --------------------------------------------------------------------------------------------
-# The writer thread
-
-
-@dataclass(frozen=True)
-class _NewTopic:
-    name: str
-    msgtype: str
-    msgdef: str
-    rihs01: str
-    offered: list[Qos]
+# The bag
 
 
 @dataclass
 class BagStatus:
-    """Counters of the writer thread, by topic.
+    """Counters of the bag, by topic.
 
     Parameters
     ----------
@@ -217,59 +223,84 @@ class BagStatus:
     acknowledged: dict[str, int] = field(default_factory=dict)
 
 
-class _BagThread(threading.Thread):
-    """Owns the bag: every storage call happens here (sqlite connections are per thread)."""
+class _Bag:
+    """The open bag and the messages taken since the last commit.
+
+    Everything happens in the recording thread, between two takes, so no queue or lock sits
+    between taking and writing: a commit (its fsync included) only delays the next take, while
+    DDS keeps what arrives in the subscriptions' histories (``RecorderConfig.depth``).
+    """
 
     def __init__(self, config: RecorderConfig, say: Callable[[str], None]) -> None:
-        super().__init__(name="bag-writer", daemon=True)
         self.config = config
         self.say = say
-        self.items: deque[_NewTopic | tuple[str, int, bytes]] = deque()
+        self.rows: list[Row] = []
+        """Taken, not yet written: (connection id, reception time in ns, CDR bytes)."""
         self.status = BagStatus()
-        self.error: BaseException | None = None
-        self._closing = threading.Event()
+        self.next_commit = 0.0
+        self.error: Exception | None = None
+        """Why writing failed, if it did."""
+        self._writer = BatchWriter(config.out, config.storage)
         self._last_said, self._last_total = -1.0, 0
 
+    def open(self) -> None:
+        """Create the bag (raises RuntimeError if it cannot be written)."""
+        self._guarded(self._writer.open)
+        if self._writer.can_checkpoint:
+            # A metadata.yaml from the first moment on: the directory is a bag even if killed now.
+            self._guarded(self._writer.checkpoint)
+        self.next_commit = time.monotonic() + self.config.commit_period
+
+    def add_topic(self, name: str, msgtype: str, msgdef: str, rihs01: str, offered: list[Qos]) -> int:
+        """Add a connection; returns its id, the key of the topic's rows."""
+        connection = self._writer.add_connection(
+            name, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=offered
+        )
+        return connection.id
+
+    def tick(self) -> None:
+        """Once per commit period: write the taken rows in one transaction and acknowledge them."""
+        now = time.monotonic()
+        if now < self.next_commit:
+            return
+        self.next_commit = now + self.config.commit_period
+        if self.rows:
+            self._guarded(self._write)
+            if self._writer.can_checkpoint:
+                self._guarded(self._writer.checkpoint)
+                self.status.acknowledged = self._writer.message_counts
+        self._report(force=False)
+
     def close(self) -> None:
-        """Write what is queued, close the bag (metadata.yaml) and end the thread."""
-        self._closing.set()
-        self.join()
+        """Write the rest and close the bag (metadata.yaml); after a failure, abort the storage instead.
 
-    def run(self) -> None:
-        try:
-            self._record()
-        except BaseException as exc:  # the main thread re-raises it and stops recording
-            self.error = exc
-
-    def _record(self) -> None:
-        with CheckpointWriter(self.config.out, self.config.storage) as writer:
-            connections: dict[str, Any] = {}
-            if writer.can_checkpoint:
-                # A metadata.yaml from the first moment on: the directory is a bag even if killed now.
-                writer.checkpoint()
-            while not self._closing.wait(self.config.commit_period):
-                if self._drain(writer, connections) and writer.can_checkpoint:
-                    writer.checkpoint()
-                    self.status.acknowledged = writer.message_counts
-                self._report(force=False)
-            self._drain(writer, connections)
-        self.status.acknowledged = writer.message_counts
+        Raises
+        ------
+        RuntimeError
+            If writing failed, now or before.
+        """
+        if self.error is None:
+            with suppress(RuntimeError):  # kept in self.error
+                self._guarded(self._write)
+                self._guarded(self._writer.close)
+        if self.error is not None:
+            with suppress(Exception):
+                self._writer.abort()
+            raise RuntimeError(f"writing {self.config.out} failed") from self.error
+        self.status.acknowledged = self._writer.message_counts
         self._report(force=True)
 
-    def _drain(self, writer: CheckpointWriter, connections: dict[str, Any]) -> bool:
-        # What is queued now, not until empty: under a flood the batch must still end and commit.
-        batch = len(self.items)
-        for _ in range(batch):
-            item = self.items.popleft()
-            if isinstance(item, _NewTopic):
-                connections[item.name] = writer.add_connection(
-                    item.name, item.msgtype, msgdef=item.msgdef, rihs01=item.rihs01, offered_qos_profiles=item.offered
-                )
-            else:
-                topic, timestamp, data = item
-                writer.write(connections[topic], timestamp, data)
-                self.status.written[topic] += 1
-        return batch > 0
+    def _write(self) -> None:
+        rows, self.rows = self.rows, []
+        self._writer.write_rows(rows)
+        self.status.written = Counter(self._writer.message_counts)
+
+    def _guarded(self, call: Callable[[], None]) -> None:
+        try:
+            call()
+        except Exception as exc:  # disk full, read-only folder, ...: recording cannot go on
+            self.error = exc
+            raise RuntimeError(f"writing {self.config.out} failed") from exc
 
     def _report(self, force: bool) -> None:
         # Rate-limited, but a count that stopped growing is still printed once the period is over.
@@ -290,6 +321,10 @@ def _say(line: str) -> None:
     print(line, flush=True)
 
 
+def _taken_by_the_waiter(_message: bytes) -> None:
+    """Callback that rclpy requires of a subscription; no executor runs the recorder's node."""
+
+
 class Recorder:
     """Records topics of the ROS graph into a rosbag2 bag.
 
@@ -298,6 +333,10 @@ class Recorder:
 
         with Recorder(RecorderConfig(out=Path("run1"))) as recorder:
             recorder.run(stop_event)
+
+    No executor: one rcl wait set covers every subscription (:class:`RawSubscriptionWaiter`),
+    each wake-up takes every message waiting, and the taken messages are written in one
+    transaction per commit period.
 
     Parameters
     ----------
@@ -311,15 +350,14 @@ class Recorder:
     def __init__(self, config: RecorderConfig, say: Callable[[str], None] = _say) -> None:
         self.config = config
         self.say = say
-        self.received: Counter[str] = Counter()
         self.lost: Counter[str] = Counter()
         self._wanted = {t.name for t in config.topics}
         self._typestore = make_typestore()
         self._subscriptions: dict[str, Any] = {}
         self._skipped: set[str] = set()
-        self._bag = _BagThread(config, say)
+        self._bag = _Bag(config, say)
         self._node: Node | None = None
-        self._executor: SingleThreadedExecutor | None = None
+        self._waiter: RawSubscriptionWaiter | None = None
         self._next_scan = 0.0
 
     # -- lifecycle
@@ -331,13 +369,14 @@ class Recorder:
         ------
         FileExistsError
             If the bag directory exists (a recording never overwrites one).
+        RuntimeError
+            If the bag cannot be created (read-only folder, ...).
         """
         if self.config.out.exists():
             raise FileExistsError(f"{self.config.out} exists; a recording never overwrites a bag")
-        self._bag.start()
+        self._bag.open()
         self._node = rclpy.create_node(self.config.node_name, start_parameter_services=False)
-        self._executor = SingleThreadedExecutor()
-        self._executor.add_node(self._node)
+        self._waiter = RawSubscriptionWaiter(self._node.context)
         self._add_topics([(t.name, t.msgtype) for t in self.config.topics if t.msgtype])
         self._scan()
         if not self._subscriptions:  # the start is announced even before the first topic shows up
@@ -350,19 +389,20 @@ class Recorder:
         Raises
         ------
         RuntimeError
-            If the writer thread failed and ``raise_error``.
+            If writing the bag failed and ``raise_error``.
         """
         if self._node is not None:
+            # What DDS delivered before the stop still goes into the bag.
+            self._waiter.take_all(self._bag.rows)
             for subscription in self._subscriptions.values():
                 self._node.destroy_subscription(subscription)
-            self._executor.shutdown()
             self._node.destroy_node()
             self._node = None
-        if self._bag.is_alive():
+        try:
             self._bag.close()
-        if self._bag.error is not None:
+        except RuntimeError:
             if raise_error:
-                raise RuntimeError(f"writing {self.config.out} failed") from self._bag.error
+                raise
             return
         total = sum(self._bag.status.acknowledged.values())
         lost = f", {sum(self.lost.values())} reported lost by DDS" if self.lost else ""
@@ -381,18 +421,25 @@ class Recorder:
     # -- driving
 
     def spin_once(self, timeout: float = 0.05) -> None:
-        """Handle at most one ready callback, rescan the graph when due.
+        """Wait up to ``timeout`` wall seconds (s) for messages, take all of them, commit and rescan when due.
 
         Raises
         ------
         RuntimeError
-            If the writer thread failed (disk full, ...).
+            If writing the bag failed (disk full, ...).
         """
-        if self._bag.error is not None or not self._bag.is_alive():
-            raise RuntimeError(f"writing {self.config.out} failed") from self._bag.error
-        if time.monotonic() >= self._next_scan:
+        bag = self._bag
+        if bag.error is not None:
+            raise RuntimeError(f"writing {self.config.out} failed") from bag.error
+        now = time.monotonic()
+        if now >= self._next_scan:
             self._scan()
-        self._executor.spin_once(timeout_sec=timeout)
+        # Woken for the commit too, so an idle stream is still acknowledged within a period.
+        self._waiter.wait(min(timeout, bag.next_commit - now))
+        taken = self._waiter.take_all(bag.rows)
+        bag.tick()
+        if taken and self.config.take_period:
+            time.sleep(self.config.take_period)
 
     def run(self, stop: threading.Event) -> None:
         """Record until ``stop`` is set (from a signal handler, another thread, ...)."""
@@ -408,6 +455,11 @@ class Recorder:
     def status(self) -> BagStatus:
         """Written and acknowledged counters, by topic."""
         return self._bag.status
+
+    @property
+    def received(self) -> dict[str, int]:
+        """Messages taken from DDS so far, by topic."""
+        return dict(zip(self._subscriptions, self._waiter.taken, strict=True)) if self._waiter else {}
 
     # -- discovery
 
@@ -460,31 +512,24 @@ class Recorder:
             self._node.get_logger().warning(
                 f"{name}: the publishers' type hash {offered} differs from the installed definition's {rihs01}"
             )
-        self._bag.items.append(_NewTopic(name, msgtype, msgdef, rihs01, [offered_qos(p) for p in publishers]))
-        qos = subscription_qos(publishers, self.config.depth)
-        self._subscriptions[name] = self._create_subscription(cls, name, qos)
+        key = self._bag.add_topic(name, msgtype, msgdef, rihs01, [offered_qos(p) for p in publishers])
+        subscription = self._create_subscription(cls, name, subscription_qos(publishers, self.config.depth))
+        self._subscriptions[name] = subscription
+        self._waiter.add(subscription, key)
         return True
 
     def _create_subscription(self, cls: type, name: str, qos: QoSProfile) -> Any:
+        # The waiter runs these event callbacks; rclpy's default ones (incompatible type) come along.
         events = SubscriptionEventCallbacks(
             message_lost=lambda status: self._on_lost(name, status.total_count_change),
             incompatible_qos=lambda _: self._node.get_logger().warning(f"{name}: a publisher's QoS is incompatible"),
         )
-        callback = self._message_callback(name)
         try:
-            return self._node.create_subscription(cls, name, callback, qos, raw=True, event_callbacks=events)
+            return self._node.create_subscription(
+                cls, name, _taken_by_the_waiter, qos, raw=True, event_callbacks=events
+            )
         except UnsupportedEventTypeError:
-            return self._node.create_subscription(cls, name, callback, qos, raw=True)
-
-    def _message_callback(self, topic: str) -> Callable[[bytes, Mapping[str, Any]], None]:
-        append, received = self._bag.items.append, self.received
-
-        def on_message(data: bytes, info: Mapping[str, Any]) -> None:
-            # The DDS reception time (as rosbag2 stores it), not the moment the executor got here.
-            received[topic] += 1
-            append((topic, info.get("received_timestamp") or time.time_ns(), data))
-
-        return on_message
+            return self._node.create_subscription(cls, name, _taken_by_the_waiter, qos, raw=True)
 
     def _on_lost(self, topic: str, count: int) -> None:
         self.lost[topic] += count
@@ -492,7 +537,11 @@ class Recorder:
 
 
 def record_command(
-    out: str | Path, topics: Iterable[str] = (), python: str = sys.executable, **options: object
+    out: str | Path,
+    topics: Iterable[str] = (),
+    python: str = sys.executable,
+    script: str | Path = RECORD_SCRIPT,
+    **options: object,
 ) -> list[str]:
     """Command line that runs ``scripts/record.py``.
 
@@ -504,11 +553,13 @@ def record_command(
         Topic specs (``/name`` or ``/name:pkg/msg/Type``); empty records all.
     python : str
         Interpreter to run it with.
+    script : str or Path
+        The ``record.py`` to run; another checkout's for a before/after comparison.
     **options
         Further ``RecorderConfig`` fields as ``--option value`` (``commit_period=0.05`` gives
         ``--commit-period 0.05``; True gives a bare flag).
     """
-    argv = [python, str(RECORD_SCRIPT), "--out", str(out)]
+    argv = [python, str(script), "--out", str(out)]
     if topics:
         argv += ["--topics", *topics]
     for key, value in options.items():

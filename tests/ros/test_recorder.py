@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import sqlite3
 import sys
 import time
 from pathlib import Path
@@ -19,15 +20,21 @@ import pytest
 import rclpy
 import yaml
 from msg_samples import sample
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosbags.highlevel import AnyReader
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 import ebrake_msgs.msg as ebrake_msgs
-from ebrake_tools.bag import acknowledged_counts, make_typestore, read_bag
+from ebrake_tools.bag import CheckpointWriter, acknowledged_counts, make_typestore, read_bag
+from ebrake_tools.bag_batch import BatchWriter
 from ebrake_tools.msg_yaml import message_to_plain
 from ebrake_tools.processes import NodeProcess, wait_until
+from ebrake_tools.raw_waiter import RawSubscriptionWaiter
 from ebrake_tools.recorder import Recorder, RecorderConfig, TopicSpec, recorder_process
 
 HERE = Path(__file__).resolve()
@@ -39,6 +46,8 @@ TOPICS = {
 }
 DT_NS = 1_000_000
 """Sim time between two messages of a sequence, ns."""
+T0_NS = 1_700_000_000_000_000_000
+"""A reception time, ns since the Unix epoch."""
 
 
 def counted(msg_type: type, k: int):
@@ -232,7 +241,15 @@ def test_recorder_refuses_to_overwrite_a_bag(ros_env, launcher, tmp_path):
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("depth", 0), ("commit_period", 0.0), ("scan_period", -1.0), ("status_period", -1.0), ("storage", "bag1")],
+    [
+        ("depth", 0),
+        ("commit_period", 0.0),
+        ("scan_period", -1.0),
+        ("take_period", -0.001),
+        ("take_period", 0.1),  # not below the default commit period
+        ("status_period", -1.0),
+        ("storage", "bag1"),
+    ],
 )
 def test_config_rejects_out_of_range_values(field, value):
     with pytest.raises(ValueError, match=f"RecorderConfig.{field} must"):
@@ -253,6 +270,161 @@ def test_record_cli_rejects_a_bad_option_with_usage_error(ros_env, launcher, tmp
     proc = launcher.add(NodeProcess("recorder", [*argv, "--depth", "0"], ros_env, tmp_path / "r.log").start())
     assert proc.wait(30) == 2
     assert "RecorderConfig.depth must be" in proc.log_tail()
+
+
+# -- the pieces of the hot path: batch writes and the raw wait set
+
+PLUGINS = {"sqlite3": StoragePlugin.SQLITE3, "mcap": StoragePlugin.MCAP}
+
+
+JAZZY = get_typestore(Stores.ROS2_JAZZY)
+
+
+def _string_rows(connection_ids: list[int], count: int) -> list[tuple[int, int, bytes]]:
+    """``count`` rows per connection, interleaved, with timestamps out of order and distinct payloads."""
+    String = JAZZY.types["std_msgs/msg/String"]
+    return [
+        (cid, T0_NS + 7919 * ((31 * k) % count), JAZZY.serialize_cdr(String(data=f"{cid}:{k}"), String.__msgtype__))
+        for k in range(count)
+        for cid in connection_ids
+    ]
+
+
+def _write_bag(writer: Writer, batched: bool) -> None:
+    ids = [writer.add_connection(topic, "std_msgs/msg/String", typestore=JAZZY).id for topic in ("/a", "/b", "/c")]
+    rows = _string_rows(ids, 97)
+    if not batched:
+        connections = {c.id: c for c in writer.connections}
+        for cid, timestamp, data in rows:
+            writer.write(connections[cid], timestamp, data)
+        return
+    for start, end in ((0, 1), (1, 150), (150, 150), (150, len(rows))):  # uneven, one of them empty
+        writer.write_rows(rows[start:end])
+        if writer.can_checkpoint:
+            writer.checkpoint()
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_batch_writes_make_the_bag_that_message_by_message_writes_make(tmp_path, storage):
+    """write_rows in uneven batches (checkpointed between them with sqlite3) equals rosbags' write per message."""
+    with Writer(tmp_path / "plain", version=9, storage_plugin=PLUGINS[storage]) as writer:
+        _write_bag(writer, batched=False)
+    with BatchWriter(tmp_path / "batched", storage) as writer:
+        _write_bag(writer, batched=True)
+
+    metas = []
+    for name in ("plain", "batched"):
+        info = yaml.safe_load((tmp_path / name / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        info["relative_file_paths"] = info["files"][0]["path"] = "<file>"
+        metas.append(info)
+    assert metas[0] == metas[1]
+    assert metas[1]["message_count"] == 3 * 97
+    with Reader(tmp_path / "plain") as a, Reader(tmp_path / "batched") as b:
+        assert [(c.topic, t, d) for c, t, d in a.messages()] == [(c.topic, t, d) for c, t, d in b.messages()]
+
+
+def _checkpointed(bag: Path) -> tuple[str, list[tuple[int, str]]]:
+    """The bag's metadata.yaml and the database's metadata rows, as committed."""
+    with sqlite3.connect(f"file:{bag / bag.name}.db3?mode=ro", uri=True) as conn:
+        rows = conn.execute("SELECT metadata_version, metadata FROM metadata").fetchall()
+    return (bag / "metadata.yaml").read_text(), rows
+
+
+def test_batch_checkpoint_writes_exactly_what_rosbags_renders(tmp_path):
+    """The filled-in metadata template equals CheckpointWriter.checkpoint (rosbags' Writer.close), byte for byte."""
+    typestore = make_typestore({"ebrake_msgs": HERE.parents[2] / "src" / "ebrake_msgs" / "msg"})
+    qos = [
+        Qos(
+            QosHistory.KEEP_LAST,
+            7,
+            QosReliability.RELIABLE,
+            QosDurability.VOLATILE,
+            QosTime(9, 8),
+            QosTime(0, 0),
+            QosLiveliness.AUTOMATIC,
+            QosTime(1, 2),
+            False,
+        )
+    ]
+    bag = tmp_path / "bag"
+    with BatchWriter(bag) as writer:
+        states = []
+
+        def compare() -> None:
+            writer.checkpoint()
+            fast = _checkpointed(bag)
+            CheckpointWriter.checkpoint(writer)
+            assert fast == _checkpointed(bag)
+            states.append(fast[0])
+
+        compare()  # no connection yet
+        ids = [writer.add_connection("/a", "ebrake_msgs/msg/WheelStates", typestore=typestore).id]
+        compare()  # one connection, no message: rosbags' "empty" start time and duration
+        writer.write_rows(_string_rows(ids, 5))
+        compare()
+        for topic in ("/b", "/c"):
+            connection = writer.add_connection(topic, "std_msgs/msg/String", typestore=JAZZY, offered_qos_profiles=qos)
+            ids.append(connection.id)
+        compare()
+        writer.write_rows(_string_rows(ids, 1234))
+        compare()
+        writer.write_rows(_string_rows(ids[1:2], 3))
+        compare()
+    assert len(set(states)) == len(states), "a checkpoint did not change metadata.yaml"
+    assert acknowledged_counts(bag) == {"/a": 5 + 1234, "/b": 1234 + 3, "/c": 1234}
+
+
+def test_batch_write_to_an_unknown_connection_writes_nothing(tmp_path):
+    with BatchWriter(tmp_path / "bag") as writer:
+        cid = writer.add_connection("/a", "std_msgs/msg/String", typestore=JAZZY).id
+        rows = _string_rows([cid], 3)
+        with pytest.raises(WriterError, match=f"unknown connection ids \\[{cid + 1}\\]"):
+            writer.write_rows([*rows, (cid + 1, T0_NS, b"")])
+        assert writer.message_counts == {"/a": 0}
+    assert read_bag(tmp_path / "bag").counts == {"/a": 0}
+
+
+def test_waiter_takes_every_message_raw_and_runs_qos_events_without_an_executor(test_node):
+    """Rows carry the key, DDS's reception time and the CDR of each message, in order; QoS events reach callbacks."""
+    incompatible: list[str] = []
+    reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    events = SubscriptionEventCallbacks(incompatible_qos=lambda _: incompatible.append("/waiter/b"))
+    subs = {
+        topic: test_node.create_subscription(
+            ebrake_msgs.GroundSpeed, topic, lambda _: None, reliable, raw=True, event_callbacks=events
+        )
+        for topic in ("/waiter/a", "/waiter/b")
+    }
+    waiter = RawSubscriptionWaiter(test_node.context)
+    for key, sub in enumerate(subs.values(), start=10):
+        waiter.add(sub, key)
+    good = test_node.create_publisher(ebrake_msgs.GroundSpeed, "/waiter/a", reliable)
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    test_node.create_publisher(ebrake_msgs.GroundSpeed, "/waiter/b", best_effort)  # a reliable reader refuses it
+    assert wait_until(lambda: good.get_subscription_count() == 1, 20.0)
+    messages = [ebrake_msgs.GroundSpeed(step=k, speed=0.5 * k) for k in range(50)]
+    before = time.time_ns()
+    for msg in messages:
+        good.publish(msg)
+
+    rows: list[tuple[int, int, bytes]] = []
+    deadline = time.monotonic() + 20.0
+    while (len(rows) < len(messages) or not incompatible) and time.monotonic() < deadline:
+        waiter.wait(0.1)
+        waiter.take_all(rows)
+    # Compared deserialized: CDR alignment padding is not initialized by the middleware.
+    assert [(key, deserialize_message(data, ebrake_msgs.GroundSpeed)) for key, _, data in rows] == [
+        (10, m) for m in messages
+    ]
+    assert all(before <= t <= time.time_ns() for _, t, _ in rows)
+    assert waiter.taken == [len(messages), 0]
+    assert incompatible, "the incompatible-QoS event of /waiter/b never reached its callback"
+
+
+def test_waiter_refuses_a_deserializing_subscription(test_node):
+    sub = test_node.create_subscription(ebrake_msgs.GroundSpeed, "/waiter/typed", lambda _: None, 10)
+    with pytest.raises(ValueError, match="must be a raw subscription"):
+        RawSubscriptionWaiter(test_node.context).add(sub, 0)
 
 
 if __name__ == "__main__":
