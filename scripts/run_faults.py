@@ -72,6 +72,24 @@ def rows(results: dict[str, ScenarioResult]) -> list[tuple[str, str, str, str]]:
                     "measurements",
                 )
             )
+        g = f["both loss"]
+        out.append(
+            (
+                "2e. /wheel_states and /ground_speed both lost for 100 ms",
+                "steps known from /clock: every step answered (no missed sim step), hold <= 20 ms, then both wheels "
+                "released to the pilot's demand, said in status; recover on data",
+                f"released after {g['time_to_release_ms']} ms (bound {g['release_bound_ms']}); "
+                f"torque - pilot demand {g['worst_gap_to_pilot_demand_Nm']} N m; "
+                f"{g['answered_without_measurements']} steps answered from /clock ({g['dropped_steps']} dropped), "
+                f"missed sim steps {g['missed_steps_in_outage']}; first lost step answered "
+                f"{g['first_lost_step_wall_ms']} ms wall after the previous one (input_wait 250 ms, then "
+                f"lost_input_wait 2 ms: {g['outage_wall_s']} s wall for the outage); back "
+                f"{g['recovery_ms_after_data_returns']} ms after data returns (fallback set point), released again "
+                f"{g['released_after_recovery']} steps, regulating on estimates {g['regulating_ms_after_data_returns']}"
+                " ms after",
+                "measurements",
+            )
+        )
         c = f["rejected"]["controller"]
         inj = f["injected"]
         late, swapped = f["held"]["wheel late"], f["held"]["speed reordered"]

@@ -171,6 +171,32 @@ def test_lost_wheel_rate_holds_then_releases_to_the_pilot_and_recovers():
     assert out.torque[0] < pilot
 
 
+def test_a_step_without_any_measurement_holds_then_releases_both_wheels_and_recovers():
+    """What the node answers to a /clock tick whose measurements never came: every field NaN, at the tick's time."""
+    c = controller("fixed")
+    pilot = c.config.pilot.torque
+    start = 10
+    for k in range(start):
+        regulated = c.command(measurement(k, slip=0.3))
+    assert regulated.mode == (MODE_REGULATING, MODE_REGULATING) and max(regulated.torque) < pilot
+    last_valid = (start - 1) * DT
+    nan_pair = (math.nan, math.nan)
+    released = None
+    for k in range(start, start + 3 * round(c.config.measurement_timeout / DT)):
+        out = c.command(Measurement(k, k * DT, math.nan, nan_pair, nan_pair))
+        assert all(math.isfinite(t) and 0.0 <= t <= pilot for t in out.torque), out
+        if k * DT - last_valid <= c.config.measurement_timeout:
+            assert out.torque == regulated.torque and "holding last command" in out.status, (k, out)
+        else:
+            released = k if released is None else released
+            assert out.mode == (MODE_RELEASED, MODE_RELEASED), (k, out)
+            assert out.torque == (pilot, pilot) and out.status.count("released to pilot demand") == 2, (k, out)
+    # Released at the first step beyond the timeout: at most one step after it.
+    assert released is not None and (released - 1) * DT - last_valid <= c.config.measurement_timeout
+    back = c.command(measurement(released + 40, slip=0.3))
+    assert back.mode == (MODE_REGULATING, MODE_REGULATING) and max(back.torque) < pilot
+
+
 @pytest.mark.parametrize("field", ["speed", "time"])
 def test_lost_speed_or_time_releases_both_wheels(field):
     c = controller("fixed")

@@ -503,6 +503,8 @@ class RunData:
         Node entry name -> {key: value} of its latest ``/diagnostics`` message.
     sim_status : list
         The recorded /sim_status messages.
+    received : ndarray
+        Recorder's receive time of that first command per step (K + 1,), wall s since the epoch; NaN if none.
     """
 
     steps: np.ndarray
@@ -515,6 +517,7 @@ class RunData:
     estimates: list[tuple[int, int, int]]
     diagnostics: dict[str, dict[str, str]]
     sim_status: list
+    received: np.ndarray
 
     @classmethod
     def from_bag(cls, bag: Path) -> RunData:
@@ -522,10 +525,11 @@ class RunData:
 
         truth: dict[int, tuple[float, float, float]] = {}
         commands: dict[int, object] = {}
+        command_ns: dict[int, int] = {}
         estimates, statuses = [], []
         diagnostics: dict[str, dict[str, str]] = {}
         topics = ["/ground_truth", "/brake_command", "/friction_estimate", "/diagnostics", "/sim_status"]
-        for topic, _, msg in iter_messages(bag, topics):
+        for topic, stamp, msg in iter_messages(bag, topics):
             if topic == "/ground_truth":
                 t = msg.header.stamp
                 truth[int(msg.step)] = (
@@ -535,6 +539,7 @@ class RunData:
                 )
             elif topic == "/brake_command":
                 commands.setdefault(int(msg.step), msg)
+                command_ns.setdefault(int(msg.step), stamp)
             elif topic == "/friction_estimate":
                 estimates.append((int(msg.step), int(msg.wheel), int(msg.status)))
             elif topic == "/diagnostics":
@@ -550,6 +555,7 @@ class RunData:
         status = [""] * n
         applied = np.full((n, 2), np.nan)
         times = np.full(n, np.nan)
+        received = np.full(n, np.nan)
         for k, (t, left, right) in truth.items():
             applied[k] = (left, right)
             times[k] = t
@@ -559,8 +565,9 @@ class RunData:
                 pilot[k] = float(msg.pilot_demand)
                 mode[k] = np.asarray(msg.mode, dtype=int)
                 status[k] = str(msg.status)
+                received[k] = command_ns[k] * 1e-9
         dt = float(np.median(np.diff(times))) if n > 2 else math.nan
-        return cls(steps, dt, torque, pilot, mode, status, applied, estimates, diagnostics, statuses)
+        return cls(steps, dt, torque, pilot, mode, status, applied, estimates, diagnostics, statuses, received)
 
     def counter(self, node: str, key: str) -> int:
         """A ``/diagnostics`` counter of ``node`` (``controller``, ``estimator``, ``sim``), 0 if absent."""
@@ -699,6 +706,10 @@ def _ms(steps: int | None, dt: float) -> float | None:
     return None if steps is None else round(steps * dt * 1e3, 3)
 
 
+BOTH_LOSS = (800, 900)
+"""Steps of the loss of both measurement topics: on /sim_status steps (every 100), so its missed steps are counted."""
+
+
 def _measurement_faults() -> list[FaultSpec]:
     s, w = "/ground_speed", "/wheel_states"
     faults = [
@@ -709,6 +720,9 @@ def _measurement_faults() -> list[FaultSpec]:
         FaultSpec(w, "late", 260, 266, lag=1, label="wheel late"),
         FaultSpec(w, "drop", 300, 400, label="wheel loss"),
         FaultSpec(s, "drop", 500, 600, label="speed loss"),
+        # Both at once: no measurement announces the steps, only /clock does.
+        FaultSpec(w, "drop", *BOTH_LOSS, label="both loss /wheel_states"),
+        FaultSpec(s, "drop", *BOTH_LOSS, label="both loss /ground_speed"),
     ]
     values = [
         (w, 700, "angular_rate[0]", "nan"),
@@ -734,7 +748,8 @@ def _measurement_faults() -> list[FaultSpec]:
     return faults
 
 
-MEASUREMENT_MAX_TIME = 0.9
+MEASUREMENT_MAX_TIME = 1.3
+"""Leaves 400 ms after BOTH_LOSS: the wheels the pilot's demand locked spin up, the estimator refills its window."""
 
 
 def scenario_measurements(out_dir: Path) -> ScenarioResult:
@@ -751,7 +766,7 @@ def scenario_measurements(out_dir: Path) -> ScenarioResult:
     reference = reference_commands(SCENARIO, SEED, MEASUREMENT_MAX_TIME)
     benign = slice(0, 240)  # duplicates and out-of-order replays only
     figures["benign_worst_torque_error_Nm"] = float(np.nanmax(np.abs(data.torque[benign] - reference[benign])))
-    for label, start, end in (("wheel loss", 300, 400), ("speed loss", 500, 600)):
+    for label, start, end in (("wheel loss", 300, 400), ("speed loss", 500, 600), ("both loss", *BOTH_LOSS)):
         released = data.first(start, lambda k: data.both(k, MODE_RELEASED), end)
         recovered = data.first(end, lambda k: data.mode[k, 0] != MODE_RELEASED and data.mode[k, 1] != MODE_RELEASED)
         at_pilot = [
@@ -766,6 +781,7 @@ def scenario_measurements(out_dir: Path) -> ScenarioResult:
             "recovery_ms_after_data_returns": _ms(None if recovered is None else recovered - end, dt),
             "status_at_release": data.status[released] if released is not None else "",
         }
+    figures["both loss"].update(_both_loss_figures(data, out_dir, hook.applied))
     held = {}
     for label, start, end in (("speed reordered", 240, 250), ("wheel late", 260, 266)):
         held[label] = {
@@ -798,6 +814,31 @@ def scenario_measurements(out_dir: Path) -> ScenarioResult:
     }
     figures["missed_steps"] = int(run.final_status.missed_steps)
     return ScenarioResult("measurements", figures, data, run, {"hook": hook}, time.monotonic() - started)
+
+
+def _both_loss_figures(data: RunData, out_dir: Path, applied: dict[str, int]) -> dict:
+    """What the simulator and the controller did while neither measurement topic came (``BOTH_LOSS``)."""
+    start, end = BOTH_LOSS
+    dt = data.dt
+    missed = {int(s.step): int(s.missed_steps) for s in data.sim_status}
+    regulating = data.first(end, lambda k: data.both(k, MODE_REGULATING))
+    back = data.first(end, lambda k: data.mode[k, 0] != MODE_RELEASED and data.mode[k, 1] != MODE_RELEASED)
+    outage = range(start, end)
+    return {
+        "dropped_steps": min(applied.get("both loss /wheel_states", 0), applied.get("both loss /ground_speed", 0)),
+        # Status k is sent before step k is waited for: the difference counts the misses of steps start..end-1.
+        "missed_steps_in_outage": missed[end] - missed[start] if start in missed and end in missed else None,
+        "unanswered_steps_in_outage": int(sum(data.mode[k, 0] == NO_COMMAND for k in outage)),
+        "answered_without_measurements": data.counter("controller", "answered without measurements"),
+        "regulating_ms_after_data_returns": _ms(None if regulating is None else regulating - end, dt),
+        # Steps released again once regulation was back (late returning data must be held, not released).
+        "released_after_recovery": None
+        if back is None
+        else int(sum(MODE_RELEASED in data.mode[k] for k in range(back, len(data.steps)))),
+        "first_lost_step_wall_ms": round((data.received[start] - data.received[start - 1]) * 1e3, 1),
+        "outage_wall_s": round(data.received[end] - data.received[start], 3),
+        "log_lines": len(log_lines(out_dir, "controller", "answered without measurements")),
+    }
 
 
 ESTIMATE_FAULTS = [

@@ -6,7 +6,8 @@ and is shared by the tests that check one requirement each against its measured 
 - the torque command is never NaN, never negative, never above min(pilot demand, actuator max);
 - a stale or invalid estimate puts the wheel on the fallback set point within 50 ms of sim time,
   with the reason in the status, and the controller recovers by itself;
-- loss of wheel-rate or speed data releases anti-skid to the pilot's demand, and says so;
+- loss of wheel-rate or speed data releases anti-skid to the pilot's demand, and says so, also when
+  both measurement topics are lost (the controller then knows the steps from /clock alone);
 - every bad value is rejected with a log line naming topic, field and value, and a counter;
 - the orchestrator names a node that failed and leaves no process behind.
 
@@ -21,6 +22,7 @@ import pytest
 from ebrake_tools import faults
 from ebrake_tools.faults import (
     BAD_PARAMETERS,
+    BOTH_LOSS,
     FALLBACK_TICKS,
     MODE_REGULATING,
     ScenarioResult,
@@ -103,6 +105,32 @@ def test_sensor_loss_releases_to_pilot_demand_and_recovers(measurements, loss):
     assert f["worst_gap_to_pilot_demand_Nm"] == 0.0, "released torque is not the pilot's demand"
     assert "released to pilot demand" in f["status_at_release"]
     assert f["recovery_ms_after_data_returns"] is not None and f["recovery_ms_after_data_returns"] <= 1.0, f
+
+
+def test_both_measurement_topics_lost_release_from_the_clock_without_missed_steps(measurements):
+    f = measurements.figures["both loss"]
+    # No measurement announces the steps: the controller answers each one from /clock, in lockstep.
+    assert f["dropped_steps"] == BOTH_LOSS[1] - BOTH_LOSS[0], f
+    assert f["missed_steps_in_outage"] == 0, f
+    assert f["unanswered_steps_in_outage"] == 0, f
+    assert f["answered_without_measurements"] >= f["dropped_steps"], f
+    # Hold for at most measurement_timeout, then both wheels exactly at the pilot's demand, said in status and log.
+    assert f["time_to_release_ms"] is not None and f["time_to_release_ms"] <= f["release_bound_ms"], f
+    assert f["worst_gap_to_pilot_demand_Nm"] == 0.0, "released torque is not the pilot's demand"
+    assert "released to pilot demand" in f["status_at_release"]
+    for topic in ("/ground_speed", "/wheel_states"):
+        assert topic in f["status_at_release"], f["status_at_release"]
+    assert f["log_lines"] >= 1
+    # Regulation resumes by itself. The measurements come through the injector, the tick straight from the
+    # simulator: a returning step whose data comes more than lost_input_wait (2 ms wall) after its tick is answered
+    # without it, so on a loaded machine recovery can take a step or two more than after a single-topic loss;
+    # bounded here by the hold limit. Late returning data is held, never released again.
+    assert f["recovery_ms_after_data_returns"] is not None, f
+    assert f["recovery_ms_after_data_returns"] <= MEASUREMENT_TIMEOUT_MS, f
+    assert f["released_after_recovery"] == 0, f
+    assert f["regulating_ms_after_data_returns"] is not None, f
+    assert measurements.figures["missed_steps"] == 0
+    _assert_bounded(measurements.figures)
 
 
 def test_late_reordered_and_duplicate_messages_are_rejected_without_release(measurements):

@@ -19,6 +19,20 @@ what is there, and the status says which input is not waited for. With ``lockste
 (wall-clock runs) the node waits for the estimates never and for the second measurement of a
 step at most half a period.
 
+A step is normally announced by its measurements. When both measurement topics are lost, the
+step is known from the simulator's ``/clock`` tick (published every step before the
+measurements): the node answers it without measurements, so the core holds for
+``measurement_timeout`` of sim time and then releases both wheels to the pilot's demand, the
+status naming the topics not waited for. The /clock subscription (best effort, keep last 1:
+free for the simulator's publish) is waited on only while both measurement topics are lost,
+and otherwise read only on a loop turn that ends with nothing pending (when the node also
+gives the executor a turn), so the normal path does no work for it.
+The wall-time bound of a clock-driven answer, counted from when the node learns of the tick:
+``input_wait`` (0.25 s) the first time, after at most ``IDLE_WAIT_S`` (0.05 s) idle, so 0.3 s,
+below the simulator's 0.5 s ``lockstep_timeout`` (once more, 0.25 s, at the first estimator tick
+of the outage if it is a later step); then ``lost_input_wait`` (2 ms) per step until the data
+comes in time again, when regulation resumes by itself.
+
 Every input is checked before it reaches the core (:mod:`ebrake_sim.input_guard`): a message
 whose stamp does not match its step (``rate_hz``: stale, in the future, jumping back), a
 duplicate, out-of-order or late step, a measured value outside ``limits.*`` (NaN, inf,
@@ -45,6 +59,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from ebrake_controller.controller import Controller
 from ebrake_controller.parameters import PARAMETERS, config_from_parameters, read_parameters
@@ -72,6 +87,10 @@ ESTIMATE_QOS = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
 """Estimates are latched: a subscription matched a moment after a tick still gets it."""
+CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+"""Only the newest /clock tick matters. Best effort, as rclpy's own /clock reader in this process: a second
+best-effort reader costs the simulator's publish nothing measurable, a reliable one about 10 us per step (5 to
+15 %). In lockstep a tick is in flight alone; one lost on the host would cost that step a lockstep_timeout."""
 ESTIMATED_POLICIES = ("mlp", "uncertainty_aware")
 SERVICE_EVERY = 200
 """Loop turns between two executor turns (parameter services, graph events)."""
@@ -81,7 +100,7 @@ DIAGNOSTICS_EVERY = 100
 """Answered steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
 WARN_PERIOD_S = 1.0
-SPEED, WHEELS, ESTIMATES = "/ground_speed", "/wheel_states", "/friction_estimate"
+SPEED, WHEELS, ESTIMATES, CLOCK = "/ground_speed", "/wheel_states", "/friction_estimate", "/clock"
 STARTUP_ONLY = ("decimation", "lockstep", "input_wait", "lost_input_wait", "rate_hz", "aircraft_file", "use_sim_time")
 STATUS_MAX = STATUS_INVALID
 """Highest FrictionEstimate.STATUS_* value."""
@@ -102,6 +121,8 @@ class _Pending:
     torques: tuple[float, float] = (math.nan, math.nan)
     have_speed: bool = False
     have_wheels: bool = False
+    ticked: bool = False
+    """Announced by /clock, no measurement yet: the wait restarts at the first measurement."""
 
 
 def _wait_param(description: str, default: float) -> tuple[float, ParameterDescriptor]:
@@ -154,6 +175,8 @@ class ControllerNode(Node):
 
         self._pending: _Pending | None = None
         self._answered = -1
+        self._tick: tuple[int, float] | None = None  # newest /clock step not answered, its sim time, s
+        self.unmeasured_answers = 0
         self._last_step = {SPEED: -1, WHEELS: -1}
         self._estimates: list[SlipEstimate] = []
         self._newest_tick = [-1, -1]
@@ -175,7 +198,10 @@ class ControllerNode(Node):
             # Only the oracle reads the truth; the other policies skip 1 kHz of messages they would drop.
             subs.append(self.create_subscription(GroundTruth, "/ground_truth", self._on_truth, QOS))
         self._subs = subs
+        self._clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
         self.waiter = SubscriptionWaiter(self, subs)
+        # Last in the list: a batch's measurements are handled before the tick they answer.
+        self.clock_waiter = SubscriptionWaiter(self, [*subs, self._clock_sub])
         self.get_logger().info(
             f"controller: policy {self.core.config.setpoint.policy}, "
             f"{'lockstep' if self._lockstep else 'no waiting'}, estimator tick every {self._decimation} steps,"
@@ -241,7 +267,34 @@ class ControllerNode(Node):
             pending = None
         if pending is None:
             pending = self._pending = _Pending(step, stamp_time, time.monotonic())
+        elif pending.ticked:
+            # The clock only said the step exists; what is still missing is waited for from its first measurement.
+            pending.ticked = False
+            pending.created = time.monotonic()
         return pending
+
+    def _on_clock(self, msg: Clock) -> None:
+        stamp = msg.clock
+        k = round(self._step_clock.rate_hz * stamp_seconds(stamp))
+        why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        if why is not None:
+            self.guard.reject(CLOCK, "clock", stamp_seconds(stamp), f"not the time of a plant step: {why}", k)
+            return
+        if k > self._answered and (self._tick is None or k > self._tick[0]):
+            self._tick = (k, stamp_seconds(stamp))
+
+    def _pending_from_tick(self) -> _Pending | None:
+        """A step for the newest /clock tick not yet answered (nor being assembled), None if there is none."""
+        tick, self._tick = self._tick, None
+        if tick is None or tick[0] <= self._answered:
+            return None
+        self._pending = _Pending(tick[0], tick[1], time.monotonic(), ticked=True)
+        return self._pending
+
+    def _measurements_lost(self) -> bool:
+        """Whether both measurement topics are lost or late: steps come to be known from /clock alone."""
+        timely = self._timely
+        return not (timely[SPEED] or timely[WHEELS])
 
     def _on_speed(self, msg: GroundSpeed) -> None:
         pending, usable = self._accept(SPEED, msg)
@@ -363,6 +416,14 @@ class ControllerNode(Node):
         missing = self._missing(pending)
         if missing or not all(self._timely.values()):
             self._update_timeliness(k, missing)
+            if not (pending.have_speed or pending.have_wheels):
+                self.unmeasured_answers += 1
+                self.get_logger().warning(
+                    f"step {k}: announced on {CLOCK}, no {SPEED} or {WHEELS} came: answered without measurements"
+                    f" (anti-skid holds for measurement_timeout, then releases to the pilot's demand);"
+                    f" {self.unmeasured_answers} such steps so far",
+                    throttle_duration_sec=WARN_PERIOD_S,
+                )
         measurement = Measurement(k, pending.time, pending.speed, pending.rates, pending.torques)
         truth = self._truth.pop(k, None)
         for old in [s for s in self._truth if s < k]:
@@ -399,13 +460,13 @@ class ControllerNode(Node):
 
     def _publish_diagnostics(self, step: int) -> None:
         self._diag_step, self._diag_total = step, self.guard.total
-        extra = {"answered_step": step}
+        extra = {"answered_step": step, "answered without measurements": self.unmeasured_answers}
         extra.update({f"timeouts {topic}": n for topic, n in self.timeouts.items()})
         extra.update({f"in_time {topic}": timely for topic, timely in self._timely.items()})
         self._pub_diag.publish(self.guard.diagnostics(self._step_clock.stamp_ns(step), extra))
 
     def wait_for_inputs(self, executor: SingleThreadedExecutor) -> None:
-        """Create /brake_command only once every input this policy needs has a matched publisher.
+        """Create /brake_command only once every input this policy needs, and /clock, has a matched publisher.
 
         The simulator starts the roll when it sees a publisher on /brake_command, so this
         makes "the controller is there" mean "the controller hears its inputs": no message of
@@ -415,6 +476,7 @@ class ControllerNode(Node):
         policy = self.core.config.setpoint.policy
         needed = self._subs[:2] + ([self._subs[2]] if policy in ESTIMATED_POLICIES else [])
         needed += [self._subs[3]] if policy == "oracle" else []
+        needed.append(self._clock_sub)
         deadline = time.monotonic() + 20 * max(self._input_wait, 0.5)
         while rclpy.ok() and any(sub.get_publisher_count() == 0 for sub in needed):
             if time.monotonic() > deadline:
@@ -425,7 +487,12 @@ class ControllerNode(Node):
         self._pub = self.create_publisher(BrakeCommand, "/brake_command", QOS)
 
     def spin_roll(self) -> None:
-        """The node's loop: wait on the inputs, answer each step once complete or waited out."""
+        """The node's loop: wait on the inputs, answer each step once complete or waited out.
+
+        A turn that ends with nothing pending (idle, or a stray message) also reads the newest
+        /clock tick: a step the plant announced but whose measurements did not come is then
+        assembled without them and answered once waited out.
+        """
         executor = SingleThreadedExecutor()
         executor.add_node(self)
         self.wait_for_inputs(executor)
@@ -437,8 +504,13 @@ class ControllerNode(Node):
             else:
                 deadline = self._deadline(pending, self._missing(pending))
                 timeout = max(0.0, min(IDLE_WAIT_S, deadline - time.monotonic()))
-            self.waiter.spin_once(timeout)
-            pending = self._pending
+            if self._measurements_lost():
+                self.clock_waiter.spin_once(timeout)
+            else:
+                self.waiter.spin_once(timeout)
+                if self._pending is None:
+                    self.clock_waiter.take_all()
+            pending = self._pending or self._pending_from_tick()
             if pending is not None:
                 missing = self._missing(pending)
                 if not missing or time.monotonic() >= self._deadline(pending, missing):
