@@ -261,3 +261,118 @@ def test_orchestrator_names_the_node_that_died_and_leaves_no_process(tmp_path):
     assert result.figures["failed_node"] == "controller"
     assert "exited with status -9" in result.figures["message"]
     assert result.figures["left_behind"] == []
+
+
+# -- overload in wall-clock mode ----------------------------------------------------------------------------
+
+
+class _Sent:
+    """Stands in for the /brake_command publisher: keeps (step, torque) of each command."""
+
+    def __init__(self) -> None:
+        self.commands: list[tuple[int, tuple[float, float]]] = []
+
+    def publish(self, msg) -> None:
+        self.commands.append((msg.step, (float(msg.torque[0]), float(msg.torque[1]))))
+
+
+ROLL_STEP = 2000
+"""First step of the overload tests: 2 s into the roll, past the pilot's ramp, so the law sets the torque."""
+
+
+def _step_messages(k: int):
+    """GroundSpeed and WheelStates of plant step ``ROLL_STEP + k`` at 1 kHz: a braked wheel pair at some slip."""
+    from ebrake_msgs.msg import GroundSpeed, WheelStates
+
+    speed, wheels = GroundSpeed(), WheelStates()
+    k += ROLL_STEP
+    for msg in (speed, wheels):
+        msg.step = k
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(k * 1_000_000, 1_000_000_000)
+    speed.speed = 60.0 - 0.01 * k
+    wheels.angular_rate[0], wheels.angular_rate[1] = 0.9 * speed.speed / 0.3, 0.88 * speed.speed / 0.3
+    wheels.brake_torque[0], wheels.brake_torque[1] = 2000.0 + k, 2100.0 - k
+    return speed, wheels
+
+
+def _wall_clock_controller():
+    from rclpy.parameter import Parameter
+
+    from ebrake_controller.controller_node import ControllerNode
+
+    node = ControllerNode([Parameter("lockstep", value=False), Parameter("policy", value="fixed")])
+    node._pub = _Sent()
+    return node
+
+
+def _reference_torques(node, steps: list[int]) -> list[tuple[float, float]]:
+    """The core alone answering ``steps`` in turn: what the node must send for them."""
+    from ebrake_controller.controller import Controller
+    from ebrake_sim.input_guard import stamp_seconds
+    from ebrake_sim.sensors import Measurement
+
+    core = Controller(node.core.config, node.core.aircraft, node.core.actuator)
+    out = []
+    for k in steps:
+        speed, wheels = _step_messages(k)
+        m = Measurement(speed.step, stamp_seconds(speed.header.stamp), speed.speed, tuple(wheels.angular_rate.tolist()),
+                        tuple(wheels.brake_torque.tolist()))  # fmt: skip
+        out.append(core.command(m).torque)
+    return out
+
+
+def test_wall_clock_backlog_answers_the_newest_complete_step_and_counts_the_skipped(ros_domain):
+    node = _wall_clock_controller()
+    try:
+        # A backlog as the waiter takes it, topic by topic: speeds 0..4, then wheels 0..3.
+        batch = [_step_messages(k) for k in range(5)]
+        node._queued.extend(speed for speed, _ in batch)
+        node._queued.extend(wheels for _, wheels in batch[:4])
+        node._take_queued()
+        # Step 3 is the newest with both measurements: answered (speed 4 began the next step), 0..2 skipped.
+        assert [k - ROLL_STEP for k, _ in node._pub.commands] == [3]
+        assert node.skipped_steps == 3
+        assert node.guard.total == 0, node.guard.counts  # nothing rejected as late or duplicate
+        assert node._pending is not None and node._pending.step == ROLL_STEP + 4
+        node._queued.append(_step_messages(4)[1])
+        node._take_queued()
+        assert not node._missing(node._pending)
+        node._answer()
+        assert [k - ROLL_STEP for k, _ in node._pub.commands] == [3, 4]
+        sent = [t for _, t in node._pub.commands]
+        assert sent == _reference_torques(node, [3, 4])
+        assert sent != _reference_torques(node, [0, 1, 2, 3, 4])[3:]  # the skipped steps are not in the core's state
+        assert node.skipped_steps == 3
+    finally:
+        node.destroy_node()
+
+
+def test_wall_clock_without_backlog_answers_every_step_as_the_core(ros_domain):
+    node = _wall_clock_controller()
+    try:
+        for k in range(6):
+            node._queued.extend(_step_messages(k))
+            node._take_queued()
+            assert not node._missing(node._pending)
+            node._answer()
+        assert [k - ROLL_STEP for k, _ in node._pub.commands] == list(range(6))
+        assert [t for _, t in node._pub.commands] == _reference_torques(node, list(range(6)))
+        assert node.skipped_steps == 0 and node.guard.total == 0
+    finally:
+        node.destroy_node()
+
+
+def test_wall_clock_batch_completes_the_pending_step_before_the_next_one_starts(ros_domain):
+    node = _wall_clock_controller()
+    try:
+        speed0, wheels0 = _step_messages(0)
+        node._queued.append(speed0)
+        node._take_queued()
+        # Taken topic by topic: the next step's speed comes before this step's wheel states.
+        node._queued.extend([_step_messages(1)[0], wheels0])
+        node._take_queued()
+        assert node._pub.commands == [(ROLL_STEP, _reference_torques(node, [0])[0])]
+        assert node.guard.total == 0, node.guard.counts  # wheel states 0 were used, not rejected as late
+        assert node._pending.step == ROLL_STEP + 1 and node.skipped_steps == 0
+    finally:
+        node.destroy_node()

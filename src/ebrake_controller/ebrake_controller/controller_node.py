@@ -17,7 +17,9 @@ An input that once did not come in time (sensor loss, estimator process gone) is
 for only ``lost_input_wait``, until it comes in time again: the roll goes on at speed on
 what is there, and the status says which input is not waited for. With ``lockstep: false``
 (wall-clock runs) the node waits for the estimates never and for the second measurement of a
-step at most half a period.
+step at most half a period, and after falling behind it answers the newest step whose two
+measurements have come and skips the older ones (counted on ``/diagnostics``): the simulator
+applies the newest command for a step <= its own, so stale answers would only add to the delay.
 
 A step is normally announced by its measurements. When both measurement topics are lost, the
 step is known from the simulator's ``/clock`` tick (published every step before the
@@ -125,6 +127,10 @@ class _Pending:
     """Announced by /clock, no measurement yet: the wait restarts at the first measurement."""
 
 
+def _step_of(msg: GroundSpeed | WheelStates) -> int:
+    return msg.step
+
+
 def _wait_param(description: str, default: float) -> tuple[float, ParameterDescriptor]:
     return default, ParameterDescriptor(
         description=description, floating_point_range=[FloatingPointRange(from_value=0.0, to_value=10.0)]
@@ -134,8 +140,10 @@ def _wait_param(description: str, default: float) -> tuple[float, ParameterDescr
 class ControllerNode(Node):
     """Subscribes to measurements, estimates (and ground truth for ``oracle``); publishes ``/brake_command``."""
 
-    def __init__(self) -> None:
-        super().__init__("controller", automatically_declare_parameters_from_overrides=False)
+    def __init__(self, parameter_overrides: list[Parameter] | None = None) -> None:
+        super().__init__(
+            "controller", parameter_overrides=parameter_overrides, automatically_declare_parameters_from_overrides=False
+        )
         defaults = read_parameters()
         for name, (unit, description) in PARAMETERS.items():
             self.declare_parameter(
@@ -186,13 +194,22 @@ class ControllerNode(Node):
         self.timeouts = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
         self._truth: dict[int, tuple[float, float]] = {}
         self._msg = BrakeCommand()
+        self._logged_at: dict[str, float] = {}
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub = None  # created once the inputs are matched (see wait_for_inputs)
         self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
+        self._queued: list[GroundSpeed | WheelStates | FrictionEstimate] = []
+        self.skipped_steps = 0
+        # Wall-clock: the step inputs are queued as taken and handed on per batch (see _take_queued).
+        on_speed, on_wheels, on_estimate = (
+            (self._on_speed, self._on_wheels, self._on_estimate)
+            if self._lockstep
+            else (self._queued.append, self._queued.append, self._queued.append)
+        )
         subs = [
-            self.create_subscription(GroundSpeed, SPEED, self._on_speed, QOS),
-            self.create_subscription(WheelStates, WHEELS, self._on_wheels, QOS),
-            self.create_subscription(FrictionEstimate, ESTIMATES, self._on_estimate, ESTIMATE_QOS),
+            self.create_subscription(GroundSpeed, SPEED, on_speed, QOS),
+            self.create_subscription(WheelStates, WHEELS, on_wheels, QOS),
+            self.create_subscription(FrictionEstimate, ESTIMATES, on_estimate, ESTIMATE_QOS),
         ]
         if self.core.config.setpoint.policy == "oracle":
             # Only the oracle reads the truth; the other policies skip 1 kHz of messages they would drop.
@@ -357,6 +374,45 @@ class ControllerNode(Node):
     def _on_truth(self, msg: GroundTruth) -> None:
         self._truth[msg.step] = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
 
+    def _take_queued(self) -> None:
+        """Wall-clock mode: hand the inputs taken since the last call to the step logic, skipping a backlog.
+
+        When the node fell behind, one batch holds the measurements of several steps. The simulator
+        applies the newest command answering a step <= its own, so answering the older steps would only
+        spend the time that made the node late (and, as each topic's queue is taken in turn, answer them
+        with one measurement missing and reject the other as late). So the newest step of the batch with
+        both measurements stamped as its own is the next one answered: the steps before it (queued or
+        being assembled) are skipped unanswered, their messages dropped unchecked and the steps counted
+        in ``skipped_steps`` (on /diagnostics). The core bridges the gap as after any late step. The
+        measurements handed on go in step order, the estimates after them.
+        """
+        queued = self._queued.copy()
+        self._queued.clear()  # in place: the subscriptions' callbacks append to this list
+        measured = [m for m in queued if not isinstance(m, FrictionEstimate)]
+        clock = self._step_clock
+        stamped = {
+            (type(m), m.step)
+            for m in measured
+            if clock.stamp_problem(m.step, m.header.stamp.sec, m.header.stamp.nanosec) is None
+        }
+        newest = max((k for kind, k in stamped if kind is WheelStates and (GroundSpeed, k) in stamped), default=-1)
+        pending = self._pending
+        if newest > self._answered and (pending is None or newest > pending.step):
+            skipped = {m.step for m in measured if self._answered < m.step < newest}
+            if pending is not None:
+                skipped.add(pending.step)
+                self._pending = None
+            self.skipped_steps += len(skipped)
+            measured = [m for m in measured if m.step >= newest]
+        # In step order (stable: a topic's duplicates keep theirs): the waiter takes one topic's queue before the
+        # next's, and a newer step's first message would answer the step before it with its second still queued.
+        measured.sort(key=_step_of)
+        for msg in measured:
+            (self._on_wheels if isinstance(msg, WheelStates) else self._on_speed)(msg)
+        for msg in queued:
+            if isinstance(msg, FrictionEstimate):
+                self._on_estimate(msg)
+
     # -- the step --------------------------------------------------------------------------------------------
 
     def _have_estimates(self, pending: _Pending) -> bool:
@@ -382,6 +438,19 @@ class ControllerNode(Node):
         expected = any(self._timely.get(topic, True) for topic in missing)
         return pending.created + (self._input_wait if expected else self._lost_wait)
 
+    def _may_log(self, kind: str) -> bool:
+        """Whether a line of ``kind`` may be logged now: at most one per ``WARN_PERIOD_S`` wall s per kind.
+
+        Throttled here, not with the logger's ``throttle_duration_sec``: rclpy resolves the caller's frame
+        and source file on every such call, logged or not (about 0.3 ms of CPU), which at 1 kHz would make
+        a fault's log line the cause of the next step's lateness (as in the simulator node).
+        """
+        now = time.monotonic()
+        if now - self._logged_at.get(kind, -math.inf) < WARN_PERIOD_S:
+            return False
+        self._logged_at[kind] = now
+        return True
+
     def _update_timeliness(self, step: int, missing: list[str]) -> None:
         """An input missing at an answer is lost or late; it is in time again after ``IN_TIME_AGAIN`` in-time answers.
 
@@ -396,16 +465,18 @@ class ControllerNode(Node):
                 if timely:
                     self._timely[topic] = False
                     self.timeouts[topic] += 1
-                    self.get_logger().warning(
-                        f"step {step}: no {topic} in time; answering without it and waiting at most"
-                        f" {self._lost_wait:g} s for it until it comes in time again",
-                        throttle_duration_sec=WARN_PERIOD_S,
-                    )
+                    if self._may_log("late " + topic):
+                        self.get_logger().warning(
+                            f"step {step}: no {topic} in time; answering without it and waiting at most"
+                            f" {self._lost_wait:g} s for it until it comes in time again"
+                            f" ({self.timeouts[topic]} times so far)"
+                        )
             elif not timely:
                 self._in_time[topic] += 1
                 if self._in_time[topic] >= IN_TIME_AGAIN:
                     self._timely[topic] = True
-                    self.get_logger().info(f"step {step}: {topic} in time again", throttle_duration_sec=WARN_PERIOD_S)
+                    if self._may_log("in time " + topic):
+                        self.get_logger().info(f"step {step}: {topic} in time again")
 
     def _answer(self) -> None:
         pending, self._pending = self._pending, None
@@ -414,31 +485,36 @@ class ControllerNode(Node):
         k = pending.step
         self._answered = k
         missing = self._missing(pending)
-        if missing or not all(self._timely.values()):
+        all_timely = all(self._timely.values())
+        if missing or not all_timely:
             self._update_timeliness(k, missing)
+            all_timely = all(self._timely.values())
             if not (pending.have_speed or pending.have_wheels):
                 self.unmeasured_answers += 1
-                self.get_logger().warning(
-                    f"step {k}: announced on {CLOCK}, no {SPEED} or {WHEELS} came: answered without measurements"
-                    f" (anti-skid holds for measurement_timeout, then releases to the pilot's demand);"
-                    f" {self.unmeasured_answers} such steps so far",
-                    throttle_duration_sec=WARN_PERIOD_S,
-                )
+                if self._may_log("unmeasured"):
+                    self.get_logger().warning(
+                        f"step {k}: announced on {CLOCK}, no {SPEED} or {WHEELS} came: answered without measurements"
+                        f" (anti-skid holds for measurement_timeout, then releases to the pilot's demand);"
+                        f" {self.unmeasured_answers} such steps so far"
+                    )
         measurement = Measurement(k, pending.time, pending.speed, pending.rates, pending.torques)
-        truth = self._truth.pop(k, None)
-        for old in [s for s in self._truth if s < k]:
-            del self._truth[old]
+        truth = None
+        if self._truth:
+            truth = self._truth.pop(k, None)
+            for old in [s for s in self._truth if s < k]:
+                del self._truth[old]
         out = self.core.command(measurement, self._estimates, truth)
         self._estimates.clear()
-        msg = self._msg
-        msg.header.stamp.sec = int(pending.time)
-        msg.header.stamp.nanosec = int(round((pending.time - int(pending.time)) * 1e9)) % 1_000_000_000
+        # One message object, its fixed-size arrays written in place (assigning a list builds a new numpy array).
+        msg, stamp = self._msg, self._msg.header.stamp
+        stamp.sec = int(pending.time)
+        stamp.nanosec = int(round((pending.time - int(pending.time)) * 1e9)) % 1_000_000_000
         msg.step = k
         msg.torque[0], msg.torque[1] = out.torque
         msg.pilot_demand = float(out.pilot_demand)
         msg.slip_setpoint[0], msg.slip_setpoint[1] = out.slip_setpoint
-        msg.mode = list(out.mode)
-        msg.status = self._status(k, out.status)
+        msg.mode[0], msg.mode[1] = out.mode
+        msg.status = self._status(k, out.status, all_timely)
         self._pub.publish(msg)
         guard = self.guard
         if k % DIAGNOSTICS_EVERY == 0 or (
@@ -446,21 +522,27 @@ class ControllerNode(Node):
         ):
             self._publish_diagnostics(k)
 
-    def _status(self, step: int, core_status: str) -> str:
-        """The core's reasons, plus a recent input rejection and the inputs not waited for."""
-        notes = []
+    def _status(self, step: int, core_status: str, all_timely: bool) -> str:
+        """The core's reasons, plus a recent input rejection and the inputs not waited for (``all_timely`` False)."""
         guard = self.guard
-        recent = self.core.config.setpoint.max_estimate_age * self._step_clock.rate_hz
-        if guard.last_step >= 0 and step - guard.last_step <= recent:
-            notes.append(f"input rejected at step {guard.last_step}: {guard.last}")
-        late = [topic for topic, timely in self._timely.items() if not timely]
-        if late:
+        recent = guard.last_step >= 0 and step - guard.last_step <= (
+            self.core.config.setpoint.max_estimate_age * self._step_clock.rate_hz
+        )
+        if all_timely and not recent:
+            return core_status
+        notes = [f"input rejected at step {guard.last_step}: {guard.last}"] if recent else []
+        if not all_timely:
+            late = [topic for topic, timely in self._timely.items() if not timely]
             notes.append(f"not waiting for {', '.join(late)} (missing or late)")
-        return core_status if not notes else core_status + "; " + "; ".join(notes)
+        return core_status + "; " + "; ".join(notes)
 
     def _publish_diagnostics(self, step: int) -> None:
         self._diag_step, self._diag_total = step, self.guard.total
-        extra = {"answered_step": step, "answered without measurements": self.unmeasured_answers}
+        extra = {
+            "answered_step": step,
+            "answered without measurements": self.unmeasured_answers,
+            "skipped steps (backlog)": self.skipped_steps,
+        }
         extra.update({f"timeouts {topic}": n for topic, n in self.timeouts.items()})
         extra.update({f"in_time {topic}": timely for topic, timely in self._timely.items()})
         self._pub_diag.publish(self.guard.diagnostics(self._step_clock.stamp_ns(step), extra))
@@ -498,6 +580,8 @@ class ControllerNode(Node):
         self.wait_for_inputs(executor)
         turns = 0
         while rclpy.ok():
+            if self._queued:
+                self._take_queued()  # what the executor dispatched: before this turn's wait
             pending = self._pending
             if pending is None:
                 timeout = IDLE_WAIT_S
@@ -508,8 +592,12 @@ class ControllerNode(Node):
                 self.clock_waiter.spin_once(timeout)
             else:
                 self.waiter.spin_once(timeout)
+                if self._queued:
+                    self._take_queued()
                 if self._pending is None:
                     self.clock_waiter.take_all()
+            if self._queued:
+                self._take_queued()
             pending = self._pending or self._pending_from_tick()
             if pending is not None:
                 missing = self._missing(pending)

@@ -230,9 +230,10 @@ def checked_wheels(
     guard: InputGuard, limits: MeasurementLimits, topic: str, msg
 ) -> tuple[tuple[float, float], tuple[float, float]]:
     """Wheel rates (rad/s) and torques (N m) of a WheelStates message; implausible values NaN, rejected, counted."""
-    rates, torques = [math.nan, math.nan], [math.nan, math.nan]
+    # tolist(): the fixed-size arrays as Python floats in one call (indexing makes numpy scalars, ~10x slower to use).
+    rates, torques = msg.angular_rate.tolist(), msg.brake_torque.tolist()
     for i in (0, 1):
-        w, tq = float(msg.angular_rate[i]), float(msg.brake_torque[i])
+        w, tq = rates[i], torques[i]
         if (why := limits.wheel_rate(w)) is not None:
             guard.reject(topic, f"angular_rate[{i}]", w, why, msg.step)
             w = math.nan
