@@ -948,7 +948,10 @@ def scenario_estimates(out_dir: Path) -> ScenarioResult:
     )
 
 
-RESTART_MAX_TIME = 4.0
+RESTART_MAX_TIME = 10.0
+"""Sim-time bound of the restart roll, s: long enough that the restarted process (1-4 s of wall time to import
+torch and load the model, more on a loaded machine, while the roll goes on in fallback at RTF 1-2) is up before
+the roll ends (a Dry roll in fallback stops by itself after about 6 s)."""
 KILL_AT, RESTART_AT = 0.3, 0.4
 
 
