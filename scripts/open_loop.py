@@ -55,7 +55,7 @@ from ebrake_sim.wait_set import SubscriptionWaiter  # noqa: E402
 from ebrake_tools.bag import BagData, acknowledged_counts, read_bag  # noqa: E402
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id  # noqa: E402
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers  # noqa: E402
-from ebrake_tools.orchestrator import GRAPH_TOPICS, NodeFailedError  # noqa: E402
+from ebrake_tools.orchestrator import GRAPH_TOPICS, LATCHED_TOPICS, NodeFailedError  # noqa: E402
 from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
@@ -343,7 +343,8 @@ def _run(
     group.add(
         NodeProcess(
             "recorder",
-            [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag), "--topics", *GRAPH_TOPICS],
+            [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag), "--topics", *GRAPH_TOPICS]
+            + ["--latched", *LATCHED_TOPICS],
             env,
             group.log_dir / "recorder.log",
         ).start()

@@ -49,6 +49,9 @@ def parse_args(argv: list[str]) -> RecorderConfig:
         "--status-period", type=float, default=_DEFAULTS.status_period, help="min s between 'acknowledged' lines"
     )
     parser.add_argument("--include-hidden", action="store_true", help="also record hidden topics")
+    parser.add_argument(
+        "--latched", nargs="+", default=[], metavar="TOPIC", help="typed topics to subscribe transient-local"
+    )
     parser.add_argument("--node-name", default=_DEFAULTS.node_name, help="name of the recorder node")
     args = parser.parse_args(remove_ros_args(argv)[1:])
     try:
@@ -62,6 +65,7 @@ def parse_args(argv: list[str]) -> RecorderConfig:
             depth=args.depth,
             status_period=args.status_period,
             include_hidden=args.include_hidden,
+            latched=tuple(args.latched),
             node_name=args.node_name,
         )
     except ValueError as exc:

@@ -47,6 +47,9 @@ GRAPH_TOPICS = (
     "/diagnostics:diagnostic_msgs/msg/DiagnosticArray",
 )
 """What a graph run records, typed so the recorder subscribes before any publisher exists."""
+LATCHED_TOPICS = ("/friction_estimate",)
+"""Recorded transient-local: estimates are latched (depth 100), so those sent before the estimator's writer
+matched the recorder's reader still reach the bag (a run that started at once lost its first 13 ticks)."""
 
 
 class NodeFailedError(RuntimeError):
@@ -289,7 +292,8 @@ def _run(
         group.add(
             NodeProcess(
                 "recorder",
-                [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag), "--topics", *GRAPH_TOPICS],
+                [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag), "--topics", *GRAPH_TOPICS]
+                + ["--latched", *LATCHED_TOPICS],
                 env,
                 group.log_dir / "recorder.log",
             ).start()

@@ -109,6 +109,11 @@ class RecorderConfig:
         Minimum wall seconds between two ``acknowledged`` lines, s; >= 0.
     include_hidden : bool
         Also record hidden topics (a path element starting with ``_``) when recording all.
+    latched : tuple of str
+        Typed topics whose publishers are all transient-local: subscribed transient-local from
+        the start, so that what a publisher sent before its match with the recorder (discovery
+        is per pair and can trail the graph counts others wait on) still arrives from its
+        history. A volatile publisher would not match such a subscription.
     node_name : str
         Name of the recorder's node.
     """
@@ -122,6 +127,7 @@ class RecorderConfig:
     depth: int = 10000
     status_period: float = 1.0
     include_hidden: bool = False
+    latched: tuple[str, ...] = ()
     node_name: str = "ebrake_recorder"
 
     def __post_init__(self) -> None:
@@ -144,6 +150,11 @@ class RecorderConfig:
         names = [t.name for t in self.topics]
         if len(set(names)) != len(names):
             raise ValueError(f"RecorderConfig.topics must not repeat a topic, got {names}")
+        object.__setattr__(self, "latched", tuple(self.latched))
+        typed = {t.name for t in self.topics if t.msgtype}
+        stray = [name for name in self.latched if name not in typed]
+        if stray:
+            raise ValueError(f"RecorderConfig.latched must name typed topics of RecorderConfig.topics, got {stray}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -513,7 +524,10 @@ class Recorder:
                 f"{name}: the publishers' type hash {offered} differs from the installed definition's {rihs01}"
             )
         key = self._bag.add_topic(name, msgtype, msgdef, rihs01, [offered_qos(p) for p in publishers])
-        subscription = self._create_subscription(cls, name, subscription_qos(publishers, self.config.depth))
+        qos = subscription_qos(publishers, self.config.depth)
+        if name in self.config.latched:
+            qos.reliability, qos.durability = ReliabilityPolicy.RELIABLE, DurabilityPolicy.TRANSIENT_LOCAL
+        subscription = self._create_subscription(cls, name, qos)
         self._subscriptions[name] = subscription
         self._waiter.add(subscription, key)
         return True
@@ -564,7 +578,12 @@ def record_command(
         argv += ["--topics", *topics]
     for key, value in options.items():
         flag = "--" + key.replace("_", "-")
-        argv += [flag] if value is True else [flag, str(value)]
+        if value is True:
+            argv.append(flag)
+        elif isinstance(value, list | tuple):
+            argv += [flag, *map(str, value)]
+        else:
+            argv += [flag, str(value)]
     return argv
 
 

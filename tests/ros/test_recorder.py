@@ -232,6 +232,38 @@ def test_recorder_class_records_in_process(test_node, tmp_path):
     np.testing.assert_array_equal(bag["/inproc"]["speed"], 0.5 * np.arange(20))
 
 
+def _subscription_durability(node, topic: str) -> list[DurabilityPolicy]:
+    return [info.qos_profile.durability for info in node.get_subscriptions_info_by_topic(topic)]
+
+
+def test_latched_topic_gets_what_was_sent_before_the_match(test_node, tmp_path):
+    """A latched topic is subscribed transient-local before any publisher exists, so messages a latched
+    publisher sends before its writer has matched the recorder's reader still reach the bag."""
+    latched, plain = "/latched_est", "/plain_est"
+    spec = "ebrake_msgs/msg/GroundSpeed"
+    config = RecorderConfig(
+        out=tmp_path / "bag", topics=(TopicSpec(latched, spec), TopicSpec(plain, spec)), latched=(latched,)
+    )
+    with Recorder(config) as recorder:
+        assert wait_until(lambda: len(_subscription_durability(test_node, latched)) == 1, 20.0)
+        assert _subscription_durability(test_node, latched) == [DurabilityPolicy.TRANSIENT_LOCAL]
+        assert wait_until(lambda: len(_subscription_durability(test_node, plain)) == 1, 20.0)
+        assert _subscription_durability(test_node, plain) == [DurabilityPolicy.VOLATILE]
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        pub = test_node.create_publisher(ebrake_msgs.GroundSpeed, latched, qos)
+        for k in range(20):  # at once, before the match: only the publisher's history can deliver them
+            pub.publish(ebrake_msgs.GroundSpeed(step=k, speed=0.5 * k))
+        deadline = time.monotonic() + 20.0
+        while recorder.status.acknowledged.get(latched, 0) < 20 and time.monotonic() < deadline:
+            recorder.spin_once()
+    np.testing.assert_array_equal(read_bag(tmp_path / "bag")[latched]["step"], np.arange(20))
+
+
+def test_latched_must_name_a_typed_topic():
+    with pytest.raises(ValueError, match="RecorderConfig.latched must"):
+        RecorderConfig(out=Path("bag"), topics=(TopicSpec("/a", None),), latched=("/a",))
+
+
 def test_recorder_refuses_to_overwrite_a_bag(ros_env, launcher, tmp_path):
     (tmp_path / "bag").mkdir()
     recorder = launcher.add(recorder_process(tmp_path / "bag", ros_env, log_path=tmp_path / "recorder.log")).start()
