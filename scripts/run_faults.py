@@ -23,7 +23,7 @@ import sys
 import time
 from pathlib import Path
 
-from ebrake_tools.faults import SCENARIOS, ScenarioResult
+from ebrake_tools.faults import MEASUREMENT_INPUT_WAIT, SCENARIOS, ScenarioResult
 from ebrake_tools.orchestrator import NodeFailedError
 
 
@@ -82,7 +82,8 @@ def rows(results: dict[str, ScenarioResult]) -> list[tuple[str, str, str, str]]:
                 f"torque - pilot demand {g['worst_gap_to_pilot_demand_Nm']} N m; "
                 f"{g['answered_without_measurements']} steps answered from /clock ({g['dropped_steps']} dropped), "
                 f"missed sim steps {g['missed_steps_in_outage']}; first lost step answered "
-                f"{g['first_lost_step_wall_ms']} ms wall after the previous one (input_wait 250 ms, then "
+                f"{g['first_lost_step_wall_ms']} ms wall after the previous one "
+                f"(input_wait {MEASUREMENT_INPUT_WAIT * 1e3:.0f} ms in this scenario, then "
                 f"lost_input_wait 2 ms: {g['outage_wall_s']} s wall for the outage); back "
                 f"{g['recovery_ms_after_data_returns']} ms after data returns (fallback set point), released again "
                 f"{g['released_after_recovery']} steps, regulating on estimates {g['regulating_ms_after_data_returns']}"

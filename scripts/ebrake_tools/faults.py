@@ -752,12 +752,27 @@ MEASUREMENT_MAX_TIME = 1.3
 """Leaves 400 ms after BOTH_LOSS: the wheels the pilot's demand locked spin up, the estimator refills its window."""
 
 
+MEASUREMENT_INPUT_WAIT, MEASUREMENT_LOCKSTEP_TIMEOUT = 1.0, 2.0
+"""Controller input_wait and simulator lockstep_timeout of this scenario, wall s (defaults 0.25 and 0.5). Its
+benign window is compared with the fault-free in-process loop to the last bit, which holds only while the
+controller waits for every estimate: once an estimator tick took more than 0.25 s on a loaded 2-core CI machine,
+the controller went on without it (as designed) and the graph left the reference. Each loss fault then costs one
+wait of 1 s wall instead of 0.25 s; no wall time is asserted."""
+
+
 def scenario_measurements(out_dir: Path) -> ScenarioResult:
     """Faults 2-4 on the sensor topics: loss, late, duplicate, out of order; bad values; bad stamps."""
     from ebrake_tools.orchestrator import run_graph
 
     started = time.monotonic()
-    config, hook = with_faults(_config(out_dir, sim_params={"max_time": MEASUREMENT_MAX_TIME}), _measurement_faults())
+    config, hook = with_faults(
+        _config(
+            out_dir,
+            sim_params={"max_time": MEASUREMENT_MAX_TIME, "lockstep_timeout": MEASUREMENT_LOCKSTEP_TIMEOUT},
+            controller_params={"input_wait": MEASUREMENT_INPUT_WAIT},
+        ),
+        _measurement_faults(),
+    )
     run = run_graph(config)
     data = RunData.from_bag(run.bag)
     dt = data.dt
