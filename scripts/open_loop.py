@@ -55,10 +55,9 @@ from ebrake_sim.wait_set import SubscriptionWaiter  # noqa: E402
 from ebrake_tools.bag import BagData, acknowledged_counts, read_bag  # noqa: E402
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id  # noqa: E402
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers  # noqa: E402
-from ebrake_tools.orchestrator import GRAPH_TOPICS, LATCHED_TOPICS, NodeFailedError  # noqa: E402
-from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until  # noqa: E402
+from ebrake_tools.orchestrator import NodeFailedError, graph_recorder  # noqa: E402
+from ebrake_tools.processes import NodeGroup, wait_until  # noqa: E402
 
-SCRIPTS = Path(__file__).resolve().parent
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 """The simulator's depth and reliability: lockstep needs every step's message."""
 ESTIMATE_QOS = QoSProfile(
@@ -340,15 +339,7 @@ def _run(
     executor: SingleThreadedExecutor,
     bag: Path,
 ) -> OpenLoopRun:
-    group.add(
-        NodeProcess(
-            "recorder",
-            [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag), "--topics", *GRAPH_TOPICS]
-            + ["--latched", *LATCHED_TOPICS],
-            env,
-            group.log_dir / "recorder.log",
-        ).start()
-    )
+    group.add(graph_recorder(bag, env, group.log_dir).start())
     group.start(
         "ebrake_estimator",
         "estimator_node",

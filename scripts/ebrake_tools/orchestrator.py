@@ -14,7 +14,6 @@ a node, set parameters); a node a hook stops on purpose is not a failure of the 
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -32,8 +31,8 @@ from ebrake_tools.bag import acknowledged_counts
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
 from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until
+from ebrake_tools.recorder import recorder_process
 
-SCRIPTS = Path(__file__).resolve().parents[1]
 POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware")
 MODES = ("lockstep", "wall_clock")
 GRAPH_TOPICS = (
@@ -50,6 +49,11 @@ GRAPH_TOPICS = (
 LATCHED_TOPICS = ("/friction_estimate",)
 """Recorded transient-local: estimates are latched (depth 100), so those sent before the estimator's writer
 matched the recorder's reader still reach the bag (a run that started at once lost its first 13 ticks)."""
+
+
+def graph_recorder(bag: Path, env: dict[str, str], log_dir: Path) -> NodeProcess:
+    """The (not yet started) recorder of a graph run: GRAPH_TOPICS into ``bag``, LATCHED_TOPICS transient-local."""
+    return recorder_process(bag, env, GRAPH_TOPICS, log_dir / "recorder.log", latched=LATCHED_TOPICS)
 
 
 class NodeFailedError(RuntimeError):
@@ -289,15 +293,7 @@ def _run(
     if bag is not None:
         if bag.exists():
             raise FileExistsError(f"bag folder {bag} exists; choose another out_dir or remove it")
-        group.add(
-            NodeProcess(
-                "recorder",
-                [sys.executable, str(SCRIPTS / "record.py"), "--out", str(bag), "--topics", *GRAPH_TOPICS]
-                + ["--latched", *LATCHED_TOPICS],
-                env,
-                group.log_dir / "recorder.log",
-            ).start()
-        )
+        group.add(graph_recorder(bag, env, group.log_dir).start())
         listeners += 1
     seed = {"seed": config.seed}
     # The estimator and the controller check each message's stamp against its step at the plant rate.
