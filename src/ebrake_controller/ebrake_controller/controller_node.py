@@ -81,6 +81,7 @@ from ebrake_sim.input_guard import (
     stamp_seconds,
     step_problem,
 )
+from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.wait_set import SubscriptionWaiter
 
@@ -101,7 +102,6 @@ IDLE_WAIT_S = 0.05
 DIAGNOSTICS_EVERY = 100
 """Answered steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
-WARN_PERIOD_S = 1.0
 SPEED, WHEELS, ESTIMATES, CLOCK = "/ground_speed", "/wheel_states", "/friction_estimate", "/clock"
 STARTUP_ONLY = ("decimation", "lockstep", "input_wait", "lost_input_wait", "rate_hz", "aircraft_file", "use_sim_time")
 STATUS_MAX = STATUS_INVALID
@@ -194,7 +194,7 @@ class ControllerNode(Node):
         self.timeouts = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
         self._truth: dict[int, tuple[float, float]] = {}
         self._msg = BrakeCommand()
-        self._logged_at: dict[str, float] = {}
+        self._log_throttle = LogThrottle()
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub = None  # created once the inputs are matched (see wait_for_inputs)
         self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
@@ -438,19 +438,6 @@ class ControllerNode(Node):
         expected = any(self._timely.get(topic, True) for topic in missing)
         return pending.created + (self._input_wait if expected else self._lost_wait)
 
-    def _may_log(self, kind: str) -> bool:
-        """Whether a line of ``kind`` may be logged now: at most one per ``WARN_PERIOD_S`` wall s per kind.
-
-        Throttled here, not with the logger's ``throttle_duration_sec``: rclpy resolves the caller's frame
-        and source file on every such call, logged or not (about 0.3 ms of CPU), which at 1 kHz would make
-        a fault's log line the cause of the next step's lateness (as in the simulator node).
-        """
-        now = time.monotonic()
-        if now - self._logged_at.get(kind, -math.inf) < WARN_PERIOD_S:
-            return False
-        self._logged_at[kind] = now
-        return True
-
     def _update_timeliness(self, step: int, missing: list[str]) -> None:
         """An input missing at an answer is lost or late; it is in time again after ``IN_TIME_AGAIN`` in-time answers.
 
@@ -465,7 +452,7 @@ class ControllerNode(Node):
                 if timely:
                     self._timely[topic] = False
                     self.timeouts[topic] += 1
-                    if self._may_log("late " + topic):
+                    if self._log_throttle.allow("late " + topic):
                         self.get_logger().warning(
                             f"step {step}: no {topic} in time; answering without it and waiting at most"
                             f" {self._lost_wait:g} s for it until it comes in time again"
@@ -475,7 +462,7 @@ class ControllerNode(Node):
                 self._in_time[topic] += 1
                 if self._in_time[topic] >= IN_TIME_AGAIN:
                     self._timely[topic] = True
-                    if self._may_log("in time " + topic):
+                    if self._log_throttle.allow("in time " + topic):
                         self.get_logger().info(f"step {step}: {topic} in time again")
 
     def _answer(self) -> None:
@@ -491,7 +478,7 @@ class ControllerNode(Node):
             all_timely = all(self._timely.values())
             if not (pending.have_speed or pending.have_wheels):
                 self.unmeasured_answers += 1
-                if self._may_log("unmeasured"):
+                if self._log_throttle.allow("unmeasured"):
                     self.get_logger().warning(
                         f"step {k}: announced on {CLOCK}, no {SPEED} or {WHEELS} came: answered without measurements"
                         f" (anti-skid holds for measurement_timeout, then releases to the pilot's demand);"

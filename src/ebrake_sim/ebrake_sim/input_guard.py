@@ -2,7 +2,7 @@
 
 A node keeps one :class:`InputGuard`. Each rejection names the topic (or parameter), the field
 and the value, bumps a counter keyed ``"<topic> <field>"`` and is logged: the first rejection of a
-key at once, later ones at most every ``WARN_PERIOD_S`` per key with the count since the last line,
+key at once, later ones at most every ``log_throttle.WARN_PERIOD_S`` per key with the count since the last line,
 so a flood of bad messages cannot flood the log while every kind of fault still shows up. The
 counters go out on ``/diagnostics`` (``diagnostic_msgs/DiagnosticArray``, the ROS convention), built
 by :meth:`InputGuard.diagnostics`, where a test or an operator reads them.
@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 import re
-import time
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -33,8 +32,8 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-WARN_PERIOD_S = 1.0
-"""Shortest wall time between two log lines of the same rejection key, s."""
+from ebrake_sim.log_throttle import LogThrottle
+
 STAMP_SLACK_NS = 1000
 """Tolerance of the stamp of step k around round(k * 1e9 / rate_hz), ns (the simulator's stamps are exact)."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
@@ -67,7 +66,9 @@ class InputGuard:
         """Text of the latest rejection of any kind (parameters included)."""
         self._logger = logger
         self._name = name
-        self._said: dict[str, tuple[float, int]] = {}
+        self._throttle = LogThrottle()
+        self._said_count: dict[str, int] = {}
+        """Count of each kind's key when its last line went out."""
 
     def reject(self, topic: str, field: str, value: object, why: str, step: int = -1) -> None:
         """Count and log one rejected value: ``topic`` (or ``parameter``), ``field``, ``value`` and the reason."""
@@ -83,16 +84,14 @@ class InputGuard:
         # Throttled per kind of fault (field, kind of value, reason without its numbers): a stuck sensor
         # gives one line a second, while NaN, inf, a negative value or a stale stamp each get theirs.
         kind = f"{key} {_value_class(value)} {_NUMBER.sub('#', why)}"
-        now = time.monotonic()
-        said_at, said_count = self._said.get(kind, (-math.inf, 0))
-        if now - said_at >= WARN_PERIOD_S:
-            since = self.counts[key] - said_count
+        if self._throttle.allow(kind):
+            since = self.counts[key] - self._said_count.get(kind, 0)
             more = f", {since - 1} more since the last line" if 1 < since < self.counts[key] else ""
             where = f" at step {step}" if step >= 0 else ""
             self._logger.warning(
                 f"rejected {topic} {field} = {_show(value)}{where}: {why} ({self.counts[key]} rejected{more})"
             )
-            self._said[kind] = (now, self.counts[key])
+            self._said_count[kind] = self.counts[key]
 
     def diagnostics(self, stamp_ns: int, extra: dict[str, object] | None = None) -> DiagnosticArray:
         """The counters (and ``extra`` values) as a ``DiagnosticArray`` stamped ``stamp_ns`` (sim time, ns)."""

@@ -54,6 +54,7 @@ from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.input_guard import DIAGNOSTICS_TOPIC, InputGuard, guard_parameters
 from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
+from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.sensors import load_sensors
 from ebrake_sim.wait_set import SubscriptionWaiter
@@ -62,8 +63,6 @@ MODES = ("lockstep", "wall_clock")
 COMMAND_TOPIC = "/brake_command"
 QOS_DEPTH = 1000
 """History of every topic: lockstep needs one message per step in flight, the margin covers bursts."""
-WARN_PERIOD_S = 1.0
-"""Throttle of the per-step warnings (missed, rejected, stale), wall seconds."""
 STATUS_ACK_TIMEOUT_S = 0.5
 """How long the final status may take to be acknowledged by subscribers before exit, s (a bounded
 linger for retransmissions; Fast DDS acknowledges the last samples only at its next heartbeat)."""
@@ -237,7 +236,8 @@ class SimNode(Node):
         self.stale_commands = 0
         self.schedule: SkipAheadSchedule | None = None
         """Wall-clock mode: the step schedule (deadline misses and slip), set when the roll starts."""
-        self._warned_at = -math.inf
+        # One throttle for all per-step warnings (missed, overrun): at most one a second.
+        self._warn_throttle = LogThrottle()
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
         # The roll waits on the command subscription alone (see ebrake_sim.wait_set for why).
@@ -426,7 +426,7 @@ class SimNode(Node):
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0:
                     self.missed_steps += 1
-                    if self._may_warn():
+                    if self._warn_throttle.allow():
                         self.get_logger().warning(
                             f"step {plant.step_index}: no brake command within {timeout} s, holding"
                             f" {self._valid_command} ({self.missed_steps} missed so far)"
@@ -450,7 +450,7 @@ class SimNode(Node):
                 # then taking them costs one wake-up a step, not one per command plus a wait-set turn.
                 time.sleep(wait)
                 self._waited += time.monotonic() - now
-            elif schedule.misses > misses and self._may_warn():
+            elif schedule.misses > misses and self._warn_throttle.allow():
                 self.get_logger().warning(
                     f"step {plant.step_index} overran its {dt * 1e3:g} ms period by {schedule.last_overrun * 1e3:.3f}"
                     f" ms ({schedule.misses} misses, schedule slip {schedule.slip:.3f} s so far)"
@@ -460,19 +460,6 @@ class SimNode(Node):
             schedule.advance()
             if plant.step_index % SERVICE_EVERY == 0:
                 self._executor.spin_once(timeout_sec=0.0)
-
-    def _may_warn(self) -> bool:
-        """Whether a per-step warning may be logged now (at most one per ``WARN_PERIOD_S``).
-
-        Throttled here, not with the logger's ``throttle_duration_sec``: rclpy resolves the caller's
-        frame and source file on every call, throttled or not (about 0.3 ms of CPU here), which at 1 kHz would
-        make a late step's warning the cause of the next one's lateness.
-        """
-        now = time.monotonic()
-        if now - self._warned_at < WARN_PERIOD_S:
-            return False
-        self._warned_at = now
-        return True
 
 
 def main(args: list[str] | None = None) -> None:
