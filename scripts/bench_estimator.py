@@ -71,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
     import torch
 
+    from ebrake_estimator import mc_kernel
     from ebrake_estimator.artifact import DEFAULT_ARTIFACT, load_artifact
     from ebrake_estimator.baseline import RlsBaseline, baseline_estimate_windows
     from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
@@ -217,10 +218,15 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(1500):
             total += 1.0
 
+    # The part of a window's time no vectorizing can shorten: the mask generator's serial raw draws.
+    draws = np.empty(round(active + model.config.hidden * (model.config.layers - 1)) * s // 4, dtype=np.uint64)
+    state = np.array(np.random.SFC64(args.seed).state["state"]["state"], dtype=np.uint64)
+
     rls = RlsBaseline()
     pairs = [(float(a), float(b)) for a, b in zip(pool[:, 0], pool[:, 1], strict=True)]
     parts: dict[str, dict[str, float]] = {}
     for name, fn, inputs in (
+        (f"mask draws ({draws.size} raw SFC64)", lambda _: mc_kernel.fill_raw(state, draws), [None]),
         ("reconstruction update", recon_update, [None]),
         ("window push + array", window_tick, pairs),
         ("RLS update", lambda pair: rls.update(*pair), pairs),
@@ -283,11 +289,11 @@ def main(argv: list[str] | None = None) -> int:
     print()
     columns = ("min", "p50", "p90", "p99", "mean")
     print(f"{'per window, S = ' + str(s) + ', wall [us]':34s}" + "".join(f"{c:>9s}" for c in columns))
-    for name, stats_ in (("fast MC dropout (numpy)", fast_stats), ("naive torch (train, S copies)", naive_stats)):
+    for name, stats_ in (("fast MC dropout (kernel)", fast_stats), ("naive torch (train, S copies)", naive_stats)):
         print(f"{name:34s}" + "".join(f"{stats_[c + '_us']:9.1f}" for c in columns))
     print(f"{'speedup naive / fast':34s}{'':9s}{report['p50_speedup']:9.1f}{'':9s}{speedup:9.1f}")
     print("thread CPU time of the same calls (excludes time the core was given to other processes):")
-    for name, stats_ in (("fast MC dropout (numpy)", fast_cpu), ("naive torch (train, S copies)", naive_cpu)):
+    for name, stats_ in (("fast MC dropout (kernel)", fast_cpu), ("naive torch (train, S copies)", naive_cpu)):
         print(f"{name:34s}" + "".join(f"{stats_[c + '_us']:9.1f}" for c in columns))
     print(f"during the {2 * args.calls} fast calls: {faults} minor page faults, {collections} garbage collections")
     print()

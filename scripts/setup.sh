@@ -29,5 +29,9 @@ if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" !=
     tail -40 "$STAMPS/build.log" >&2
     exit 1
   fi
+  # Compile the numba MC-dropout kernels into their cache now, so that the first estimator node does not
+  # spend about 5 s on it (later imports load the cache in about 0.5 s).
+  echo "[setup] compiling the MC-dropout kernels (about 5 s)" >&2
+  PYTHONPATH="$ROOT/src/ebrake_estimator" "$VENV/bin/python" -c "import ebrake_estimator.mc_kernel"
   echo "$src_hash" > "$STAMPS/build"
 fi

@@ -1,13 +1,14 @@
 #!/usr/bin/env python3
 """Generate the dataset, train the optimal-slip MLP, calibrate its uncertainty and write the artifact.
 
-Reproduces the committed artifact (src/ebrake_estimator/models/slip_mlp.pt) with the defaults:
+Reproduces the committed artifact (src/ebrake_estimator/models/slip_mlp.pt) with the defaults (three
+networks, dropout 0.2, 0.1 and 0.05, the one best on the validation curves kept; 5 min on one core):
 
     .venv/bin/python scripts/train_estimator.py --dataset braking --training adam
 
 and the paper's recipe on the paper's dataset (10 min on one core) with:
 
-    .venv/bin/python scripts/train_estimator.py --dataset paper --training paper --output out/paper.pt
+    .venv/bin/python scripts/train_estimator.py --dataset paper --training paper --dropout 0.2 --output out/paper.pt
 
 Prints the generation time, the training time and the validation/test figures;
 the same figures are stored in the artifact's ``metrics``.
@@ -27,6 +28,7 @@ for package in ("ebrake_sim", "ebrake_estimator"):
     if str(ROOT / "src" / package) not in sys.path:
         sys.path.insert(0, str(ROOT / "src" / package))
 
+import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, save_artifact  # noqa: E402
@@ -41,6 +43,9 @@ from ebrake_estimator.metrics import summarize  # noqa: E402
 from ebrake_estimator.model import MlpConfig  # noqa: E402
 from ebrake_estimator.training import TRAINING_CONFIGS, train  # noqa: E402
 
+DROPOUT_CANDIDATES = (0.2, 0.1, 0.05)
+"""Dropout rates tried by default: the paper's 0.2 and two lower ones, selected on the validation curves."""
+
 
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
@@ -51,6 +56,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, help="override the training seed")
     parser.add_argument("--lam-star-min", type=float, help="override the dataset's smallest optimal slip")
     parser.add_argument("--lam-star-max", type=float, help="override the dataset's largest optimal slip")
+    parser.add_argument(
+        "--dropout",
+        type=float,
+        nargs="+",
+        default=list(DROPOUT_CANDIDATES),
+        help="dropout p of the hidden layers; with several, one network each and the one with the lowest "
+        "validation RMSE of the MC-dropout mean is kept (the paper selects p by cross-validation)",
+    )
     parser.add_argument("--output", type=Path, default=DEFAULT_ARTIFACT, help="artifact path")
     parser.add_argument("--samples", type=int, default=500, help="MC-dropout passes S for calibration and metrics")
     parser.add_argument("--eval-stride", type=int, default=10, help="use every k-th validation/test window for MC")
@@ -68,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
         train_config = replace(train_config, epochs=args.epochs)
     if args.seed is not None:
         train_config = replace(train_config, seed=args.seed)
-    mlp_config = MlpConfig(window=data_config.window)
+    mlp_configs = [MlpConfig(window=data_config.window, dropout=p) for p in args.dropout]
 
     start = time.perf_counter()
     splits = {split: build_split(data_config, split) for split in ("train", "val", "test")}
@@ -76,17 +89,24 @@ def main(argv: list[str] | None = None) -> int:
     sizes = {split: len(ws) for split, ws in splits.items()}
     print(f"dataset {data_config.name}: {sizes} windows generated in {generation_s:.2f} s")
 
-    result = train(
-        mlp_config, train_config, splits["train"], splits["val"].every(args.eval_stride), not args.no_progress
-    )
-    final = result.history[-1]
-    print(
-        f"training {train_config.name}: {result.seconds:.1f} s, final loss {final['train_loss']:.4f}, "
-        f"val RMSE {final['val_rmse']:.5f}"
-    )
-
     val, test = splits["val"].every(args.eval_stride), splits["test"].every(args.eval_stride)
-    val_mean, val_var = mc_dropout(result.model, val.x, samples=args.samples, seed=1)
+    candidates = []
+    for mlp_config in mlp_configs:
+        result = train(mlp_config, train_config, splits["train"], val, not args.no_progress)
+        val_mean, val_var = mc_dropout(result.model, val.x, samples=args.samples, seed=1)
+        val_rmse = float(np.sqrt(np.mean((val_mean - val.target) ** 2)))
+        final = result.history[-1]
+        print(
+            f"training {train_config.name}, dropout {mlp_config.dropout}: {result.seconds:.1f} s, final loss "
+            f"{final['train_loss']:.4f}, val RMSE {final['val_rmse']:.5f} (dropout off), "
+            f"{val_rmse:.5f} (MC-dropout mean, S = {args.samples})"
+        )
+        candidates.append((val_rmse, mlp_config, result, val_mean, val_var))
+    val_rmse, mlp_config, result, val_mean, val_var = min(candidates, key=lambda c: c[0])
+    if len(candidates) > 1:
+        print(f"selected dropout {mlp_config.dropout} (lowest validation RMSE of the MC-dropout mean)")
+    selection = [{"dropout": c[1].dropout, "val_rmse_mc": c[0], "training_seconds": c[2].seconds} for c in candidates]
+
     uncalibrated = residual_sigma(val_mean, val_var, val.target)
     likelihood = fit_max_likelihood(val_mean, val_var, val.target)
     calibrated = conformal_rescale(likelihood, val_mean, val_var, val.target, level=0.95)
@@ -95,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     metrics = {
         "generation_seconds": generation_s,
         "training_seconds": result.seconds,
+        "dropout_selection": selection,
         "mc_samples": args.samples,
         "eval_stride": args.eval_stride,
         "calibrations": {name: asdict(c) for name, c in calibrations.items()},

@@ -154,7 +154,10 @@ def test_non_finite_normalization(tmp_path: Path) -> None:
 
 def test_committed_artifact_loads_with_its_provenance() -> None:
     artifact = load_artifact(DEFAULT_ARTIFACT, expected_window=15)
-    assert artifact.config == MlpConfig()
+    # The paper's 2 x 30 architecture; p is the candidate with the lowest validation RMSE, as recorded.
+    assert artifact.config == MlpConfig(dropout=artifact.config.dropout)
+    selection = artifact.metrics["dropout_selection"]
+    assert min(selection, key=lambda c: c["val_rmse_mc"])["dropout"] == artifact.config.dropout
     assert artifact.dataset_hash == DatasetConfig(**artifact.dataset).settings_hash()
     assert float(artifact.model.input_std.min()) > 0.0
     assert artifact.calibration.sigma_obs > 0.0

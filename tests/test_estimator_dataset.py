@@ -113,6 +113,21 @@ def test_path_passes_through_the_reference_roads() -> None:
     assert np.all(np.diff(stars) > 0)
 
 
+def test_family_is_monotone_at_every_slip_up_to_the_sticky_knot_and_holds_dry_inside() -> None:
+    # Up to the sticky knot a window's friction level names one curve; just past it the curves cross, which
+    # is why the braking range stops below it. Dry must be interior, or its low-slip windows are biased inward.
+    slip = np.linspace(1e-4, 1.0, 2000)
+    sticky = 4.0
+    assert path_curve(sticky).optimal_slip == pytest.approx(0.2193, abs=1e-4)
+    mu = np.array([path_curve(p).mu(slip) for p in np.linspace(0.0, sticky, 400)])
+    assert np.all(np.diff(mu, axis=0) > 0)
+    beyond = np.array([path_curve(p).mu(slip) for p in np.linspace(sticky, sticky + 0.3, 30)])
+    assert np.any(np.diff(beyond, axis=0) < 0)
+    braking = DATASET_CONFIGS["braking"]
+    assert braking.lam_star_min < ROADS["snow"].optimal_slip < ROADS["dry"].optimal_slip < braking.lam_star_max
+    assert braking.lam_star_max <= path_curve(sticky).optimal_slip
+
+
 def test_held_out_curves_and_windows_are_disjoint_from_training() -> None:
     splits = curve_splits(SMALL)
     params = {s: {(c.b1, c.b2, c.b3) for _, c in splits[s]} for s in splits}

@@ -10,6 +10,7 @@ import torch
 from scipy import stats
 from torch import nn
 
+from ebrake_estimator import mc_kernel
 from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
 from ebrake_estimator.model import MlpConfig, SlipMLP
 
@@ -100,7 +101,7 @@ def test_batch_statistics_agree_with_torch_and_single() -> None:
     model = _model()
     samples = 4_000
     windows = _windows(40)
-    predictor = McDropoutPredictor(model, McDropoutConfig(samples=samples, seed=3, chunk=7))
+    predictor = McDropoutPredictor(model, McDropoutConfig(samples=samples, seed=3))
     batch = predictor.predict_batch(windows, return_samples=True)
     assert batch.samples.shape == (40, samples)
     for i, window in enumerate(windows):
@@ -133,16 +134,13 @@ def test_one_layer_moments_match_the_closed_form() -> None:
         assert abs(fast.mc_variance - exact_var) < Z_LIMIT * se_var
 
 
-def _stream_passes(
-    model: SlipMLP, windows: np.ndarray, samples: int, generator: np.random.SFC64, chunk: int = 0
-) -> np.ndarray:
+def _stream_passes(model: SlipMLP, windows: np.ndarray, samples: int, generator: np.random.SFC64) -> np.ndarray:
     """Pass outputs (B, S) in float64 from the generator's raw stream, as the module documents its use.
 
-    Per call (a window of ``predict``, or a chunk of ``chunk`` windows of ``predict_batch``) fresh 16-bit
-    uniforms, four per raw draw, consumed in order and unit-major: first the first dropout's units (only
-    the active ones for a single window; all of them, window-major within a unit, for a chunk), then all
-    units of each later dropout; a unit is dropped when its uniform is below round(p 2^16) and kept units
-    are scaled by 2^16 / (2^16 - that threshold).
+    Per window (of ``predict``, or each of ``predict_batch`` in turn) fresh 16-bit uniforms, four per raw
+    draw, consumed in order and unit-major: first the first dropout's active units, then all units of each
+    later dropout; a unit is dropped when its uniform is below round(p 2^16) and kept units are scaled by
+    2^16 / (2^16 - that threshold).
     """
     linears = [m for m in model.body if isinstance(m, nn.Linear)] + [model.head]
     drops = [m.p for m in model.body if isinstance(m, nn.Dropout)]
@@ -151,15 +149,11 @@ def _stream_passes(
         z = (torch.as_tensor(windows) - model.input_mean.double()) / model.input_std.double()
     w, b = weights[0]
     h = np.maximum(z.numpy() @ w.T + b, 0.0)
-    groups = (
-        [[i] for i in range(len(windows))]
-        if chunk == 0
-        else [list(range(lo, min(lo + chunk, len(windows)))) for lo in range(0, len(windows), chunk)]
-    )
     out = np.empty((len(windows), samples))
-    for group in groups:
-        units = np.flatnonzero(h[group[0]]) if chunk == 0 else np.arange(h.shape[1])
-        columns = len(group) * samples
+    for window in range(len(windows)):
+        group = [window]
+        units = np.flatnonzero(h[window])
+        columns = samples
         widths = [units.size] + [weights[i][0].shape[1] for i in range(2, len(weights))]
         total = columns * sum(widths)
         uniforms = generator.random_raw((total + 3) // 4).view(np.uint16)[:total]
@@ -188,7 +182,7 @@ def test_masks_are_fresh_raw_draws_used_once(second_p: float) -> None:
     model = _model()
     model.body[5].p = second_p
     samples, seed = 300, 17
-    predictor = McDropoutPredictor(model, McDropoutConfig(samples=samples, seed=seed, chunk=2))
+    predictor = McDropoutPredictor(model, McDropoutConfig(samples=samples, seed=seed))
     windows = _windows(3)
     single = np.concatenate([windows, windows[:1]])  # the same window twice still gets fresh masks
     reference = np.random.SFC64(seed)
@@ -196,7 +190,7 @@ def test_masks_are_fresh_raw_draws_used_once(second_p: float) -> None:
     np.testing.assert_allclose(got, _stream_passes(model, single, samples, reference), rtol=0, atol=2e-5)
     assert not np.array_equal(got[0], got[-1])
     batch = predictor.predict_batch(windows, return_samples=True).samples
-    np.testing.assert_allclose(batch, _stream_passes(model, windows, samples, reference, chunk=2), rtol=0, atol=2e-5)
+    np.testing.assert_allclose(batch, _stream_passes(model, windows, samples, reference), rtol=0, atol=2e-5)
     after = predictor.predict(windows[1], return_samples=True).samples
     np.testing.assert_allclose(after, _stream_passes(model, windows[1:2], samples, reference)[0], rtol=0, atol=2e-5)
 
@@ -279,6 +273,18 @@ def test_rejects_bad_configs_models_and_inputs() -> None:
         predictor.predict(np.zeros(29))
     with pytest.raises(ValueError, match="shape"):
         predictor.predict_batch(np.zeros(30))
+    # A non-finite input is refused before any mask is drawn: the stream continues as if the call had not been.
+    predictor.reseed(4)
+    expected = predictor.predict(np.full(30, 0.1)).mean
+    predictor.reseed(4)
+    for bad in (math.nan, math.inf, -math.inf):
+        window = np.full(30, 0.1)
+        window[7] = bad
+        with pytest.raises(ValueError, match="finite"):
+            predictor.predict(window)
+        with pytest.raises(ValueError, match=r"finite.*rows \[1\]"):
+            predictor.predict_batch(np.stack([np.full(30, 0.1), window]))
+    assert predictor.predict(np.full(30, 0.1)).mean == expected
     model.body = nn.Sequential(nn.Linear(30, 30), nn.Tanh(), nn.Dropout(0.2))
     with pytest.raises(ValueError, match="Linear, ReLU, Dropout"):
         McDropoutPredictor(model)
@@ -286,3 +292,16 @@ def test_rejects_bad_configs_models_and_inputs() -> None:
     model.body = nn.Sequential(*narrowing)
     with pytest.raises(ValueError, match="Linear 1 must map 30 to 30 units"):
         McDropoutPredictor(model)
+
+
+def test_kernel_generator_is_numpy_sfc64() -> None:
+    # The kernel's generator must be numpy's SFC64 draw for draw, across calls, or the replay tests above
+    # would compare against a different stream than the one documented.
+    seed = 123
+    state = np.array(np.random.SFC64(seed).state["state"]["state"], dtype=np.uint64)
+    reference = np.random.SFC64(seed)
+    for size in (1, 7, 5000):
+        out = np.empty(size, dtype=np.uint64)
+        mc_kernel.fill_raw(state, out)
+        np.testing.assert_array_equal(out, reference.random_raw(size))
+    np.testing.assert_array_equal(state, reference.state["state"]["state"])

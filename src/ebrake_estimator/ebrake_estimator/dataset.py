@@ -28,19 +28,24 @@ def _log_params(curve: Burckhardt) -> np.ndarray:
 def _path_knots() -> tuple[Burckhardt, ...]:
     snow, wet, dry = (_log_params(ROADS[name]) for name in ("snow", "wet", "dry"))
     # Below snow the path goes on along the snow->wet direction (half a segment back, lambda* 0.040,
-    # mu* 0.09: icy snow); above dry it turns towards the upper corner of the authors' diagonal
-    # (2.0, 6.0, 0.7), which keeps mu* near 1.3 at lambda* 0.25 instead of the mu* of 2 that the
-    # wet->dry direction reaches there.
+    # mu* 0.09: icy snow). Above dry it goes on along wet->dry for one more segment (lambda* 0.219,
+    # mu* 1.70: stickier than any runway), so that dry lies inside the family and not at its edge, and
+    # the family stays monotone in friction at every slip up to there. Then it turns towards the upper
+    # corner of the authors' diagonal (2.0, 6.0, 0.7), which keeps mu* at 1.66 at lambda* 0.3 instead
+    # of the mu* of 2.7 that the wet->dry direction reaches there.
     icy = snow - 0.5 * (wet - snow)
-    knots = (icy, snow, wet, dry, np.log([2.0, 6.0, 0.7]))
+    sticky = dry + (dry - wet)
+    knots = (icy, snow, wet, dry, sticky, np.log([2.0, 6.0, 0.7]))
     return tuple(Burckhardt(*(float(v) for v in np.exp(k))) for k in knots)
 
 
 PATH_KNOTS: tuple[Burckhardt, ...] = _path_knots()
-"""Knots of the exploration path, piecewise linear in (ln b1, ln b2, ln b3): icy snow, snow, wet, dry, high corner.
+"""Knots of the exploration path, piecewise linear in (ln b1, ln b2, ln b3).
 
-The optimal slip grows monotonically along the path from 0.040 to 0.474, so every
-lambda* in that range names exactly one curve on it.
+Icy snow, snow, wet, dry, "sticky" (one wet->dry segment past dry) and the high
+corner. The optimal slip grows monotonically along the path from 0.040 to 0.474,
+so every lambda* in that range names exactly one curve on it; up to the sticky
+knot (lambda* 0.219) friction also grows along the path at every slip.
 """
 
 
@@ -51,7 +56,7 @@ def path_curve(position: float) -> Burckhardt:
     ----------
     position : float
         Path coordinate in [0, len(PATH_KNOTS) - 1]; integer values are the knots
-        (1 = snow, 2 = wet, 3 = dry).
+        (1 = snow, 2 = wet, 3 = dry, 4 = sticky).
     """
     last = len(PATH_KNOTS) - 1
     if not 0.0 <= position <= last:
@@ -96,10 +101,13 @@ class DatasetConfig:
         Label of the configuration (``paper``, ``braking`` or a user name).
     lam_star_min, lam_star_max : float
         Range of optimal slips the curves are spread over, dimensionless, within
-        the exploration path (0.0399 .. 0.4736), min < max. The default upper end
-        is dry asphalt's 0.170: up to there the family is monotone in friction at
-        every slip; beyond it curves fold under dry at low slip, so a window's
-        level fits two different lambda* (see docs/estimator.md).
+        the exploration path (0.0399 .. 0.4736), min < max. Up to the sticky
+        knot (0.219) the family is monotone in friction at every slip; beyond
+        it curves fold under their neighbours at low slip, so a window's level
+        fits two different lambda* (see docs/estimator.md). ``paper`` stops at
+        dry asphalt's 0.170, ``braking`` at 0.21, which puts dry inside the
+        family: at the edge, the ambiguous low-slip windows of dry are pulled
+        inward by any least-squares estimator.
     n_train, n_val, n_test : int
         Curves per split; the paper trains on 24. ``n_train >= 2``, the others >= 1.
         Ten validation curves, rather than a handful, so the calibration fitted on
@@ -201,6 +209,7 @@ DATASET_CONFIGS: dict[str, DatasetConfig] = {
     "paper": DatasetConfig(),
     "braking": DatasetConfig(
         name="braking",
+        lam_star_max=0.21,
         sampler="span",
         noise_mu=0.01,
         noise_slip=0.001,
