@@ -97,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
             seed=args.seed,
             observation_variance=calibration.sigma_obs,
             variance_scale=calibration.mc_scale,
+            slip_edges=calibration.slip_edges,
+            band_scales=calibration.band_scales,
         )
     else:
         torch.manual_seed(args.seed)

@@ -75,7 +75,7 @@ def evaluate_set(
     start = time.perf_counter()
     mean, var = mc_dropout(artifact.model, ws.x, samples=samples, seed=seed)
     mlp_seconds = time.perf_counter() - start
-    std_before, std_after = artifact.uncalibrated.std(var), artifact.calibration.std(var)
+    std_before, std_after = artifact.uncalibrated.std(var, ws.slip), artifact.calibration.std(var, ws.slip)
     in_range = (ws.slip >= BRAKING_RANGE[0]) & (ws.slip <= BRAKING_RANGE[1])
     out = {
         "windows": len(ws),
@@ -193,7 +193,14 @@ def write_report(path: Path, report: dict) -> None:
         f"window. Baseline: {report['baseline']}.",
         "",
         f"Calibration (fitted on validation curves): uncalibrated Sigma = {report['sigma_before']:.3e} (scale 1), "
-        f"calibrated Sigma = {report['sigma_after']:.3e}, MC-variance scale = {report['scale_after']:.3f}.",
+        f"calibrated Sigma = {report['sigma_after']:.3e}, MC-variance scale = {report['scale_after']:.3f}"
+        + (
+            "; variance scale per window-slip band "
+            + ", ".join(f"{b:.2f}" for b in report["band_scales"])
+            + f" (edges {list(report['slip_edges'])})."
+            if report["band_scales"]
+            else "."
+        ),
         "",
         "## lambda* RMSE",
         "",
@@ -350,6 +357,8 @@ def main(argv: list[str] | None = None) -> int:
         "sigma_before": artifact.uncalibrated.sigma_obs,
         "sigma_after": artifact.calibration.sigma_obs,
         "scale_after": artifact.calibration.mc_scale,
+        "slip_edges": artifact.calibration.slip_edges,
+        "band_scales": artifact.calibration.band_scales,
         "reliability_test": {k: {"nominal": v[0].tolist(), "observed": v[1].tolist()} for k, v in curves.items()},
         "sets": results,
     }

@@ -18,7 +18,8 @@ if [[ ! -x "$VENV/bin/python" || "$(cat "$STAMPS/venv" 2>/dev/null)" != "$req_ha
 fi
 
 # Rebuild when any file under src/ changed since the last build (or was added/removed).
-src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -printf '%P %T@ %s\n' | sort | sha256sum | cut -c1-16)"
+src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -not -name '_mc_kernel.so' \
+  -printf '%P %T@ %s\n' | sort | sha256sum | cut -c1-16)"
 if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ]]; then
   echo "[setup] colcon build of src/ (about 20 s)" >&2
   rm -f "$STAMPS/build"
@@ -29,9 +30,18 @@ if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" !=
     tail -40 "$STAMPS/build.log" >&2
     exit 1
   fi
-  # Compile the numba MC-dropout kernels into their cache now, so that the first estimator node does not
-  # spend about 5 s on it (later imports load the cache in about 0.5 s).
-  echo "[setup] compiling the MC-dropout kernels (about 5 s)" >&2
-  PYTHONPATH="$ROOT/src/ebrake_estimator" "$VENV/bin/python" -c "import ebrake_estimator.mc_kernel"
   echo "$src_hash" > "$STAMPS/build"
+fi
+
+# The estimator's MC-dropout kernel (C, loaded with ctypes), next to its module; rebuilt when its
+# source is newer than the library or the library is missing.
+kernel="$ROOT/src/ebrake_estimator/ebrake_estimator"
+if [[ ! -f "$kernel/_mc_kernel.so" || "$kernel/mc_kernel.c" -nt "$kernel/_mc_kernel.so" ]]; then
+  echo "[setup] compiling the MC-dropout kernel" >&2
+  if ! "${CC:-cc}" -O3 -march=native -std=gnu11 -Wall -Wextra -Werror -fPIC -shared \
+      -o "$kernel/_mc_kernel.so" "$kernel/mc_kernel.c" -lm 2>"$STAMPS/kernel.log"; then
+    echo "[setup] compiling the MC-dropout kernel failed (needs a C compiler); see $STAMPS/kernel.log" >&2
+    cat "$STAMPS/kernel.log" >&2
+    exit 1
+  fi
 fi

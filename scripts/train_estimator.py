@@ -33,6 +33,7 @@ import torch  # noqa: E402
 
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, save_artifact  # noqa: E402
 from ebrake_estimator.calibration import (  # noqa: E402
+    conformal_bands,
     conformal_rescale,
     fit_max_likelihood,
     mc_dropout,
@@ -109,8 +110,14 @@ def main(argv: list[str] | None = None) -> int:
 
     uncalibrated = residual_sigma(val_mean, val_var, val.target)
     likelihood = fit_max_likelihood(val_mean, val_var, val.target)
-    calibrated = conformal_rescale(likelihood, val_mean, val_var, val.target, level=0.95)
-    calibrations = {"uncalibrated": uncalibrated, "max_likelihood": likelihood, "calibrated": calibrated}
+    marginal = conformal_rescale(likelihood, val_mean, val_var, val.target, level=0.95)
+    calibrated = conformal_bands(marginal, val_mean, val_var, val.target, val.slip, level=0.95)
+    calibrations = {
+        "uncalibrated": uncalibrated,
+        "max_likelihood": likelihood,
+        "conformal": marginal,
+        "calibrated": calibrated,
+    }
     test_mean, test_var = mc_dropout(result.model, test.x, samples=args.samples, seed=2)
     metrics = {
         "generation_seconds": generation_s,
@@ -119,9 +126,13 @@ def main(argv: list[str] | None = None) -> int:
         "mc_samples": args.samples,
         "eval_stride": args.eval_stride,
         "calibrations": {name: asdict(c) for name, c in calibrations.items()},
-        "val": {name: summarize(val_mean, val.target, val.slip, c.std(val_var)) for name, c in calibrations.items()},
+        "val": {
+            name: summarize(val_mean, val.target, val.slip, c.std(val_var, val.slip))
+            for name, c in calibrations.items()
+        },
         "test": {
-            name: summarize(test_mean, test.target, test.slip, c.std(test_var)) for name, c in calibrations.items()
+            name: summarize(test_mean, test.target, test.slip, c.std(test_var, test.slip))
+            for name, c in calibrations.items()
         },
     }
     training = {**asdict(train_config), "seconds": result.seconds, "history": result.history}

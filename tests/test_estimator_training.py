@@ -11,6 +11,7 @@ from scipy import stats
 
 from ebrake_estimator.calibration import (
     Calibration,
+    conformal_bands,
     conformal_rescale,
     fit_max_likelihood,
     mc_dropout,
@@ -194,3 +195,49 @@ def test_conformal_rescale_hits_the_nominal_coverage_and_leaves_a_calibrated_mod
     assert rescaled.method == "residual+conformal"
     gaussian = rng.standard_normal(n) * np.sqrt(mc_var)
     assert conformal_rescale(base, mean, mc_var, gaussian).mc_scale == pytest.approx(1.0, abs=0.05)
+
+
+def test_conformal_bands_cover_each_slip_band_where_one_global_scale_does_not() -> None:
+    # Errors 4x wider at low slip than the MC variance says, 0.5x at high slip: a global scale splits the
+    # difference (under-covers low, over-covers high); per-band scales restore 95 % in each band, and the band
+    # factors are the closed-form (z-quantile ratio)^2 of a Gaussian with the band's true spread.
+    rng = np.random.default_rng(5)
+    n = 120_000
+    slip = rng.uniform(0.0, 0.4, n)
+    mc_var = rng.uniform(1e-6, 1e-4, n)
+    spread = np.where(slip < 0.04, 4.0, np.where(slip < 0.15, 1.0, 0.5))
+    truth = rng.standard_normal(n) * np.sqrt(mc_var) * spread
+    mean = np.zeros(n)
+    base = Calibration(sigma_obs=1e-8, mc_scale=1.0)
+    edges = (0.04, 0.15)
+    marginal = conformal_rescale(base, mean, mc_var, truth)
+    banded = conformal_bands(marginal, mean, mc_var, truth, slip, edges=edges)
+    assert banded.slip_edges == edges and banded.method == "residual+conformal+bands"
+    band = np.searchsorted(edges, slip, side="right")
+    for i, width in enumerate((4.0, 1.0, 0.5)):
+        rows = band == i
+        got = coverage(mean[rows], banded.std(mc_var[rows], slip[rows]), truth[rows], 0.95)
+        assert got == pytest.approx(0.95, abs=0.004), (i, got)
+        assert banded.band_scales[i] * marginal.mc_scale == pytest.approx(width**2, rel=0.05)
+    low = band == 0
+    assert coverage(mean[low], marginal.std(mc_var[low]), truth[low], 0.95) < 0.8
+    assert coverage(mean[~low], marginal.std(mc_var[~low]), truth[~low], 0.95) > 0.98
+    with pytest.raises(ValueError, match="slip bands"):
+        banded.variance(mc_var)
+    with pytest.raises(ValueError, match=r"band \[0.5, inf\) holds 0 windows"):
+        conformal_bands(marginal, mean, mc_var, truth, slip, edges=(0.5,))
+
+
+def test_calibration_band_fields_are_checked() -> None:
+    for edges, scales, match in (
+        ((0.1, 0.05), (1.0, 1.0, 1.0), "slip_edges must be strictly increasing"),
+        ((0.0,), (1.0, 1.0), "slip_edges must be strictly increasing in \\(0, 1\\)"),
+        ((0.1,), (1.0,), "band_scales must be empty or hold len\\(slip_edges\\) \\+ 1 = 2 values"),
+        ((0.1,), (1.0, math.nan), "band_scales must be finite numbers > 0"),
+        ((0.1,), (1.0, 0.0), "band_scales must be finite numbers > 0"),
+    ):
+        with pytest.raises(ValueError, match="Calibration." + match):
+            Calibration(sigma_obs=1e-6, slip_edges=edges, band_scales=scales)
+    stored = Calibration(sigma_obs=1e-6, slip_edges=[0.1], band_scales=[2.0, 0.5])  # as a torch file hands them back
+    assert stored.slip_edges == (0.1,) and stored.band_scales == (2.0, 0.5)
+    np.testing.assert_allclose(stored.variance([1e-4, 1e-4], [0.05, 0.2]), [2.0 * 1.01e-4, 0.5 * 1.01e-4])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -246,6 +247,26 @@ def test_sigma_adds_scaled_mc_variance_and_observation_noise() -> None:
     assert estimate.mc_variance == plain.mc_variance
     assert plain.sigma == pytest.approx(math.sqrt(plain.mc_variance), rel=1e-12)
     assert estimate.sigma == pytest.approx(math.sqrt(2.5 * plain.mc_variance + 1e-4), rel=1e-12)
+
+
+def test_sigma_takes_the_variance_scale_of_the_window_slip_band() -> None:
+    model = _model()
+    windows = _windows(6)
+    windows[:, 0::2] = np.linspace(0.0, 0.3, 6)[:, None] + np.linspace(0.0, 0.01, 15)  # windows in all four bands
+    edges, scales = (0.03, 0.1, 0.2), (9.0, 4.0, 1.0, 0.25)
+    config = McDropoutConfig(seed=2, variance_scale=0.5, observation_variance=1e-6)
+    plain = McDropoutPredictor(model, config)
+    banded = McDropoutPredictor(model, replace(config, slip_edges=edges, band_scales=scales))
+    batch = McDropoutPredictor(model, replace(config, slip_edges=edges, band_scales=scales)).predict_batch(windows)
+    for i, window in enumerate(windows):
+        a, b = plain.predict(window), banded.predict(window)
+        slip = float(window[0::2].mean())
+        assert b.window_slip == pytest.approx(slip, rel=1e-12) and batch.window_slip[i] == b.window_slip
+        factor = scales[int(np.searchsorted(edges, slip, side="right"))]
+        assert b.mean == a.mean and b.sigma == pytest.approx(math.sqrt(factor) * a.sigma, rel=1e-12)
+        assert batch.sigma[i] == pytest.approx(b.sigma, rel=1e-12)
+    with pytest.raises(ValueError, match="McDropoutConfig.band_scales must be empty or hold"):
+        McDropoutConfig(slip_edges=(0.1,), band_scales=(1.0,))
 
 
 def test_weights_are_copied_and_samples_are_not_aliased() -> None:

@@ -903,7 +903,9 @@ BAD_PARAMETERS = {
     "sim": [("rate_hz", 1e9), ("seed", "x"), ("scenario", "Wet"), ("max_time", -1.0)],
 }
 GOOD_PARAMETER = ("controller", "confidence_sigmas", 1.0)
-ESTIMATE_MAX_TIME = 0.8
+ESTIMATE_MAX_TIME = 1.2
+"""Sim seconds of the estimate-fault roll: the faults end at step 620; the rest leaves the parameter services
+time to be discovered and to answer (and the nodes to publish the rejections) before the roll ends."""
 
 
 def scenario_estimates(out_dir: Path) -> ScenarioResult:

@@ -178,7 +178,12 @@ class ControllerNode(Node):
             # Wall-clock: never wait for an estimate, and for a step's second measurement at most half a period.
             self._input_wait = self._lost_wait = 0.5 / self._step_clock.rate_hz
         self.guard = InputGuard(self.get_logger(), "controller: inputs")
-        guard_parameters(self, self.guard, lambda name: name in STARTUP_ONLY or name.startswith("limits."))
+        guard_parameters(
+            self,
+            self.guard,
+            lambda name: name in STARTUP_ONLY or name.startswith("limits."),
+            on_reject=self._diagnostics_now,
+        )
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._pending: _Pending | None = None
@@ -235,6 +240,7 @@ class ControllerNode(Node):
                 values[param.name] = param.value
         if (values["policy"] == "oracle") != (self.core.config.setpoint.policy == "oracle"):
             self.guard.reject("parameter", "policy", values["policy"], "oracle can only be chosen at startup")
+            self._diagnostics_now()
             return SetParametersResult(successful=False, reason="policy oracle can only be chosen at startup")
         try:
             config = config_from_parameters(values)
@@ -242,6 +248,7 @@ class ControllerNode(Node):
             changed = {p.name: p.value for p in params if p.name in PARAMETERS}
             value = next(iter(changed.values())) if len(changed) == 1 else changed
             self.guard.reject("parameter", ",".join(names), value, str(exc))
+            self._diagnostics_now()
             return SetParametersResult(successful=False, reason=str(exc))
         self.core.config = config
         self.core.policy.params = config.setpoint
@@ -523,6 +530,10 @@ class ControllerNode(Node):
             notes.append(f"not waiting for {', '.join(late)} (missing or late)")
         return core_status + "; " + "; ".join(notes)
 
+    def _diagnostics_now(self) -> None:
+        """/diagnostics now, stamped with the last answered step (a parameter was rejected between steps)."""
+        self._publish_diagnostics(max(self._answered, 0))
+
     def _publish_diagnostics(self, step: int) -> None:
         self._diag_step, self._diag_total = step, self.guard.total
         extra = {
@@ -554,6 +565,12 @@ class ControllerNode(Node):
                 break
             executor.spin_once(timeout_sec=0.02)
         self._pub = self.create_publisher(BrakeCommand, "/brake_command", QOS)
+
+    def destroy_node(self) -> None:
+        """Release the lockstep wait sets first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        self.waiter.destroy()
+        self.clock_waiter.destroy()
+        super().destroy_node()
 
     def spin_roll(self) -> None:
         """The node's loop: wait on the inputs, answer each step once complete or waited out.

@@ -17,9 +17,41 @@ SIGMA_FLOOR = 1e-8
 """Smallest observation-noise variance Sigma accepted, slip^2 (a std of 1e-4 in slip)."""
 
 
+SLIP_BAND_EDGES = (0.01, 0.02, 0.04, 0.08, 0.15, 0.3)
+"""Inner edges of the window-slip bands of :func:`conformal_bands` (the evaluation report's bins)."""
+
+
+def checked_bands(
+    owner: str, slip_edges: tuple[float, ...], band_scales: tuple[float, ...]
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Window-slip band edges and variance scales as float tuples, or ValueError naming ``owner``'s field.
+
+    Edges strictly increasing in (0, 1); scales empty or len(edges) + 1 finite values > 0.
+    """
+    edges, scales = tuple(float(e) for e in slip_edges), tuple(float(b) for b in band_scales)
+    if any(not 0.0 < e < 1.0 for e in edges) or any(b <= a for a, b in zip(edges[:-1], edges[1:], strict=True)):
+        raise ValueError(f"{owner}.slip_edges must be strictly increasing in (0, 1), got {edges!r}")
+    if scales and len(scales) != len(edges) + 1:
+        raise ValueError(
+            f"{owner}.band_scales must be empty or hold len(slip_edges) + 1 = {len(edges) + 1} values, "
+            f"got {len(scales)}"
+        )
+    if any(not math.isfinite(b) or b <= 0.0 for b in scales):
+        raise ValueError(f"{owner}.band_scales must be finite numbers > 0, got {scales!r}")
+    return edges, scales
+
+
+def band_scale(slip_edges: tuple[float, ...], band_scales: tuple[float, ...], slip: ArrayLike) -> np.ndarray:
+    """Variance multiplier of each window slip in ``slip`` (dimensionless): its band's scale, 1 without bands."""
+    s = np.asarray(slip, dtype=float)
+    if not band_scales:
+        return np.ones(s.shape)
+    return np.asarray(band_scales)[np.searchsorted(slip_edges, s, side="right")]
+
+
 @dataclass(frozen=True)
 class Calibration:
-    """Predictive variance = ``mc_scale`` x (MC-dropout variance) + ``sigma_obs`` (eq. 12 with a scale).
+    """Predictive variance = band scale x (``mc_scale`` x MC-dropout variance + ``sigma_obs``) (eq. 12 with scales).
 
     Parameters
     ----------
@@ -28,27 +60,51 @@ class Calibration:
     mc_scale : float
         Multiplier on the MC-dropout variance, dimensionless, >= 0 (1 is eq. 12 as printed).
     method : str
-        How the values were obtained (``residual``, ``max_likelihood`` or
-        ``max_likelihood+conformal``), for the record.
+        How the values were obtained (``residual``, ``max_likelihood``,
+        ``max_likelihood+conformal`` or ``...+bands``), for the record.
+    slip_edges : tuple of float
+        Inner edges of the window-slip bands, strictly increasing in (0, 1); the
+        window slip is the mean slip of the window's pairs. Empty: one band.
+    band_scales : tuple of float
+        Variance multiplier of each band (len(slip_edges) + 1 values, finite,
+        > 0), or empty for none. Band i holds slips in [edge[i-1], edge[i]).
     """
 
     sigma_obs: float
     mc_scale: float = 1.0
     method: str = "residual"
+    slip_edges: tuple[float, ...] = ()
+    band_scales: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.sigma_obs) or self.sigma_obs < SIGMA_FLOOR:
             raise ValueError(f"Calibration.sigma_obs must be a finite number >= {SIGMA_FLOOR}, got {self.sigma_obs!r}")
         if not math.isfinite(self.mc_scale) or self.mc_scale < 0.0:
             raise ValueError(f"Calibration.mc_scale must be a finite number >= 0, got {self.mc_scale!r}")
+        # Stored artifacts hand back lists; keep the dataclass hashable and immutable.
+        edges, scales = checked_bands("Calibration", self.slip_edges, self.band_scales)
+        object.__setattr__(self, "slip_edges", edges)
+        object.__setattr__(self, "band_scales", scales)
 
-    def variance(self, mc_variance: ArrayLike) -> np.ndarray:
-        """Predictive variance, slip^2, for the MC-dropout variance ``mc_variance`` (slip^2)."""
-        return self.mc_scale * np.asarray(mc_variance, dtype=float) + self.sigma_obs
+    def band_scale(self, slip: ArrayLike) -> np.ndarray:
+        """Variance multiplier for windows of mean slip ``slip`` (dimensionless): 1 without bands."""
+        return band_scale(self.slip_edges, self.band_scales, slip)
 
-    def std(self, mc_variance: ArrayLike) -> np.ndarray:
-        """Predictive standard deviation, slip (dimensionless)."""
-        return np.sqrt(self.variance(mc_variance))
+    def variance(self, mc_variance: ArrayLike, slip: ArrayLike | None = None) -> np.ndarray:
+        """Predictive variance, slip^2, for the MC-dropout variance ``mc_variance`` (slip^2).
+
+        ``slip`` (the windows' mean slip) is required when the calibration has bands.
+        """
+        base = self.mc_scale * np.asarray(mc_variance, dtype=float) + self.sigma_obs
+        if not self.band_scales:
+            return base
+        if slip is None:
+            raise ValueError("this calibration has slip bands: pass the windows' mean slip")
+        return self.band_scale(slip) * base
+
+    def std(self, mc_variance: ArrayLike, slip: ArrayLike | None = None) -> np.ndarray:
+        """Predictive standard deviation, slip (dimensionless); ``slip`` as for :meth:`variance`."""
+        return np.sqrt(self.variance(mc_variance, slip))
 
 
 @torch.no_grad()
@@ -159,4 +215,55 @@ def conformal_rescale(
         sigma_obs=max(factor * calibration.sigma_obs, SIGMA_FLOOR),
         mc_scale=factor * calibration.mc_scale,
         method=f"{calibration.method}+conformal",
+    )
+
+
+def conformal_bands(
+    calibration: Calibration,
+    mean: ArrayLike,
+    mc_variance: ArrayLike,
+    truth: ArrayLike,
+    slip: ArrayLike,
+    edges: tuple[float, ...] = SLIP_BAND_EDGES,
+    level: float = 0.95,
+) -> Calibration:
+    """Group-wise split-conformal scales: ``level`` coverage within each window-slip band, not only overall.
+
+    The score |e| / sigma of ``calibration`` (bands ignored) gets its
+    finite-sample ``level`` quantile within each band of window slip; the band's
+    variance multiplier is (quantile / z(level))^2. For windows exchangeable with
+    those it is fitted on (validation), each band then covers at least
+    ``level``, and so does the whole set. Needed because a window's ambiguity
+    grows as its slip falls (many curves fit a low-slip window) while MC
+    dropout measures the network's uncertainty, not the data's: one global
+    scale over-covers at high slip and under-covers at low slip.
+
+    Raises
+    ------
+    ValueError
+        When a band holds too few windows for the quantile (fewer than
+        level / (1 - level), 19 at 0.95); the message names the band.
+    """
+    base = Calibration(calibration.sigma_obs, calibration.mc_scale, calibration.method)
+    m, t, s = (np.asarray(a, dtype=float) for a in (mean, truth, slip))
+    score = np.abs(t - m) / base.std(mc_variance)
+    band = np.searchsorted(edges, s, side="right")
+    bounds = (0.0, *edges, math.inf)
+    scales = []
+    for i in range(len(edges) + 1):
+        in_band = score[band == i]
+        n = in_band.size
+        rank = math.ceil((n + 1) * level)
+        if rank > n:
+            raise ValueError(
+                f"window-slip band [{bounds[i]}, {bounds[i + 1]}) holds {n} windows, too few for a "
+                f"{level} quantile (needs {math.ceil(level / (1.0 - level))})"
+            )
+        scales.append((float(np.partition(in_band, rank - 1)[rank - 1]) / z_score(level)) ** 2)
+    return Calibration(
+        sigma_obs=base.sigma_obs,
+        mc_scale=base.mc_scale,
+        method=f"{calibration.method}+bands",
+        slip_edges=tuple(edges),
+        band_scales=tuple(scales),
     )

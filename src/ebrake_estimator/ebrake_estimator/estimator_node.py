@@ -22,6 +22,7 @@ rejects (low speed, locked wheel, ...) are counted in ``FrictionEstimate.rejecte
 
 from __future__ import annotations
 
+import faulthandler
 import math
 import sys
 from pathlib import Path
@@ -120,7 +121,7 @@ class EstimatorNode(Node):
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
         self._limits = declare_limits(self)
         self.guard = InputGuard(self.get_logger(), "estimator: inputs")
-        guard_parameters(self, self.guard, lambda name: True)
+        guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
         if kind not in KINDS:
             raise ValueError(f"parameter kind must be one of {KINDS}, got {kind!r}")
         settings = EstimatorSettings(
@@ -140,6 +141,7 @@ class EstimatorNode(Node):
         self._open: dict[int, list] = {}
         self._last = {SPEED: -1, WHEELS: -1}
         self._fed = 0
+        self._last_fed = -1
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._out = [FrictionEstimate(), FrictionEstimate()]
@@ -226,12 +228,25 @@ class EstimatorNode(Node):
                 self._publish(estimate)
             self._fed += 1
             guard = self.guard
+            self._last_fed = k
             if k % DIAGNOSTICS_EVERY == 0 or (
                 guard.total != self._diag_total and k - self._diag_step >= DIAGNOSTICS_MIN_GAP
             ):
-                self._diag_step, self._diag_total = k, guard.total
-                extra = {"fed_step": k, "steps_fed": self._fed}
-                self._pub_diag.publish(guard.diagnostics(self._step_clock.stamp_ns(k), extra))
+                self._publish_diagnostics(k)
+
+    def _publish_diagnostics(self, k: int) -> None:
+        self._diag_step, self._diag_total = k, self.guard.total
+        extra = {"fed_step": k, "steps_fed": self._fed}
+        self._pub_diag.publish(self.guard.diagnostics(self._step_clock.stamp_ns(k), extra))
+
+    def _diagnostics_now(self) -> None:
+        """/diagnostics now, stamped with the last fed step (a parameter was rejected between steps)."""
+        self._publish_diagnostics(max(self._last_fed, 0))
+
+    def destroy_node(self) -> None:
+        """Release the lockstep wait set first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        self._waiter.destroy()
+        super().destroy_node()
 
     def spin_roll(self) -> None:
         """The node's loop: take the measurements as they come; serve parameters between them."""
@@ -265,6 +280,8 @@ class EstimatorNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run ebrake_estimator estimator_node``."""
+    # A crash in native code (rcl, DDS, the MC-dropout kernel) then leaves the Python stacks of every thread in the log.
+    faulthandler.enable()
     rclpy.init(args=args)
     node = None
     try:

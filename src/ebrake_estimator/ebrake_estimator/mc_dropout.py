@@ -7,8 +7,8 @@ the normalization folded into W1). Writing the first stochastic layer as
 (mask * h1) W2^T = mask (diag(h1) W2^T) folds h1 into the weights; inactive
 ReLU units (h1_j = 0) contribute nothing whatever their mask, so their rows
 and masks are dropped altogether. The S passes then run in float32 in blocks
-of passes, one compiled call per window (:mod:`ebrake_estimator.mc_kernel`),
-with preallocated buffers (inside, the kernel allocates three small scratch vectors).
+of passes, one call of a compiled C kernel per window (:mod:`ebrake_estimator.mc_kernel`),
+with preallocated buffers and no allocation.
 
 Dropout semantics are torch's inverted dropout: each unit is kept with
 probability 1 - p and scaled by 1 / (1 - p), masks independent across units,
@@ -23,6 +23,7 @@ is recycled or skipped; a batch is its windows one after another.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -32,6 +33,7 @@ from numpy.typing import ArrayLike
 from torch import nn
 
 from ebrake_estimator import mc_kernel
+from ebrake_estimator.calibration import band_scale, checked_bands
 from ebrake_estimator.model import SlipMLP
 
 _LEVELS = 1 << 16
@@ -53,12 +55,18 @@ class McDropoutConfig:
     variance_scale : float
         Multiplier on the MC-dropout variance, >= 0 (1 is eq. 12 as printed;
         a recalibrated value comes from ``calibration.Calibration.mc_scale``).
+    slip_edges, band_scales : tuple of float
+        Window-slip bands and their variance multipliers, as in
+        ``calibration.Calibration`` (empty: none); the window slip is the mean
+        slip of the window's pairs.
     """
 
     samples: int = 500
     seed: int = 0
     observation_variance: float = 0.0
     variance_scale: float = 1.0
+    slip_edges: tuple[float, ...] = ()
+    band_scales: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if self.samples < 1:
@@ -69,6 +77,15 @@ class McDropoutConfig:
             value = getattr(self, name)
             if not math.isfinite(value) or value < 0.0:
                 raise ValueError(f"McDropoutConfig.{name} must be a finite number >= 0, got {value!r}")
+        edges, scales = checked_bands("McDropoutConfig", self.slip_edges, self.band_scales)
+        object.__setattr__(self, "slip_edges", edges)
+        object.__setattr__(self, "band_scales", scales)
+
+    def band_scale(self, window_slip: float) -> float:
+        """Variance multiplier for a window of mean slip ``window_slip``: 1 without bands (scalar, for one window)."""
+        if not self.band_scales:
+            return 1.0
+        return self.band_scales[bisect.bisect_right(self.slip_edges, window_slip)]
 
 
 @dataclass(frozen=True)
@@ -80,9 +97,11 @@ class McEstimate:
     mean : float
         Predicted optimal slip, eq. (11), dimensionless.
     sigma : float
-        sqrt(variance_scale x MC variance + Sigma), eq. (12), slip.
+        sqrt(band scale x (variance_scale x MC variance + Sigma)), eq. (12), slip.
     mc_variance : float
         Variance of the S passes (1/S normalization, as eq. 12), slip^2.
+    window_slip : float
+        Mean slip of the window's pairs, dimensionless (what selects the band).
     samples : np.ndarray or None
         The S pass outputs (float32, a copy), when asked for.
     """
@@ -90,6 +109,7 @@ class McEstimate:
     mean: float
     sigma: float
     mc_variance: float
+    window_slip: float
     samples: np.ndarray | None = None
 
 
@@ -100,6 +120,7 @@ class McBatchEstimate:
     mean: np.ndarray
     sigma: np.ndarray
     mc_variance: np.ndarray
+    window_slip: np.ndarray
     samples: np.ndarray | None = None
 
 
@@ -171,16 +192,8 @@ class McDropoutPredictor:
             self._weights[k, :rows, hidden] = array(linear.bias)
         self._state = _seed_state(config.seed)
         self._out = np.empty((1, config.samples), dtype=np.float32)
-        # Everything the kernel takes after the window, its passes (and the batch moments), in its order.
-        self._kernel_args = (
-            self._w1,
-            self._b1,
-            self._weights,
-            self._thresholds,
-            self._state,
-            np.empty((hidden * len(drops) * config.samples + 3) // 4, dtype=np.uint64),
-            np.empty((2, hidden, mc_kernel.BLOCK), dtype=np.float32),
-            np.empty((hidden, hidden), dtype=np.float32),
+        self._kernel = mc_kernel.Kernel(
+            self._w1, self._b1, self._weights, self._thresholds, self._state, config.samples
         )
 
     @property
@@ -199,9 +212,10 @@ class McDropoutPredictor:
             raise ValueError(f"seed must be >= 0, got {seed}")
         self._state[:] = _seed_state(seed)
 
-    def _sigma(self, mc_variance: np.ndarray | float) -> np.ndarray:
+    def _sigma(self, mc_variance: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         c = self._config
-        return np.sqrt(c.variance_scale * np.asarray(mc_variance) + c.observation_variance)
+        scale = band_scale(c.slip_edges, c.band_scales, window_slip)
+        return np.sqrt(scale * (c.variance_scale * mc_variance + c.observation_variance))
 
     def predict(self, window: ArrayLike, return_samples: bool = False) -> McEstimate:
         """MC-dropout estimate for one window.
@@ -227,13 +241,16 @@ class McDropoutPredictor:
         if x.shape != (self._inputs,):
             raise ValueError(f"window must have shape ({self._inputs},), got {x.shape}")
         out = self._out[0]
-        mean, mc_variance = mc_kernel.predict_window(x, out, *self._kernel_args)
-        if math.isnan(mean):
+        moments = self._kernel.window(x, out)
+        if moments is None:
             raise ValueError("window must be finite, got a NaN or infinite value")
+        mean, mc_variance, window_slip = moments
+        c = self._config
         return McEstimate(
             mean=mean,
-            sigma=math.sqrt(self._config.variance_scale * mc_variance + self._config.observation_variance),
+            sigma=math.sqrt(c.band_scale(window_slip) * (c.variance_scale * mc_variance + c.observation_variance)),
             mc_variance=mc_variance,
+            window_slip=window_slip,
             samples=out.copy() if return_samples else None,
         )
 
@@ -263,9 +280,15 @@ class McDropoutPredictor:
         if not np.isfinite(x).all():
             rows = np.flatnonzero(~np.isfinite(x).all(axis=1))
             raise ValueError(f"windows must be finite, got a NaN or infinite value in rows {rows[:10].tolist()}")
-        mean = np.empty(x.shape[0])
-        mc_variance = np.empty(x.shape[0])
+        results = np.empty((x.shape[0], 3))
         samples = np.empty((x.shape[0], self._config.samples), dtype=np.float32) if return_samples else None
         out = samples if samples is not None and x.shape[0] > 0 else self._out
-        mc_kernel.predict_windows(x, out, mean, mc_variance, *self._kernel_args)
-        return McBatchEstimate(mean=mean, sigma=self._sigma(mc_variance), mc_variance=mc_variance, samples=samples)
+        self._kernel.windows(x, out, results)
+        mean, mc_variance, window_slip = (np.ascontiguousarray(results[:, i]) for i in range(3))
+        return McBatchEstimate(
+            mean=mean,
+            sigma=self._sigma(mc_variance, window_slip),
+            mc_variance=mc_variance,
+            window_slip=window_slip,
+            samples=samples,
+        )

@@ -1,10 +1,11 @@
-"""Compiled MC-dropout passes of a window (numba): the hot path of ``mc_dropout.McDropoutPredictor``.
+"""The compiled MC-dropout kernel (``mc_kernel.c``) through ctypes: the hot path of ``mc_dropout.McDropoutPredictor``.
 
-One call does a whole window: the deterministic first layer in float64, the
-raw draws of the mask generator, S stochastic passes in float32 and the two
-moments. Written as one compiled function because the same work as about 15
-numpy calls spent half its time in call overhead and in passes over memory
-(measured in docs/estimator.md).
+One C call does a whole window: the deterministic first layer in double, the
+raw draws of the mask generator, S stochastic passes in float and the two
+moments. It is C because the same work as about 15 numpy calls spent half its
+time in call overhead and passes over memory (measured in docs/estimator.md).
+``scripts/setup.sh`` compiles it with the machine's C compiler
+(``-O3 -march=native``) into ``_mc_kernel.so`` next to this file.
 
 The mask generator is numpy's SFC64 re-implemented step for step, with its
 state in a (4,) uint64 array: seeded from ``np.random.SFC64(seed)``, it gives
@@ -23,192 +24,158 @@ Layouts (all C-contiguous):
 - Uniforms: the raw 64-bit draws read as little-endian 16-bit values, used in
   order, unit-major (each unit's S passes in a row): the active first-layer
   units, then all H units of each later dropout. The rest of the last draw is
-  discarded, so every call starts on a fresh draw.
+  discarded, so every window starts on a fresh draw.
 """
 
 from __future__ import annotations
 
+import ctypes
+from pathlib import Path
+
 import numpy as np
-from numba import njit, types
 
 BLOCK = 64
-"""Passes computed together: a (H, BLOCK) float32 activation block stays in L1 (7.7 kB at H = 30)."""
+"""Passes computed together in the C code (its ``BLOCK``); sizes the activation scratch."""
 
-_SHIFT_A = np.uint64(11)
-_SHIFT_B = np.uint64(3)
-_ROTATE = np.uint64(24)
-_ROTATE_BACK = np.uint64(40)
-_STEP = np.uint64(1)
+LIBRARY = Path(__file__).with_name("_mc_kernel.so")
+"""The compiled kernel, built by ``scripts/setup.sh``."""
 
-_F32_1D = types.float32[::1]
-_F32_2D = types.float32[:, ::1]
-_F32_3D = types.float32[:, :, ::1]
-_F64_1D = types.float64[::1]
-_F64_2D = types.float64[:, ::1]
-_U64_1D = types.uint64[::1]
-_U16_1D = types.uint16[::1]
-_MOMENTS = types.UniTuple(types.float64, 2)
+_P = ctypes.c_void_p
+_I = ctypes.c_int64
 
 
-@njit(types.void(_U64_1D, _U64_1D), cache=True, nogil=True, error_model="numpy")
+def _load() -> ctypes.CDLL:
+    if not LIBRARY.is_file():
+        raise ImportError(f"MC-dropout kernel {LIBRARY} is not built: run scripts/setup.sh (it needs a C compiler)")
+    # PyDLL keeps the GIL for the 20 us of a call: nothing else in the node needs it meanwhile, and the call
+    # then interleaves with the interpreter (signals, shutdown) exactly as a C extension call does.
+    lib = ctypes.PyDLL(str(LIBRARY))
+    lib.ebrake_mc_fill_raw.argtypes = [_P, _P, _I]
+    lib.ebrake_mc_fill_raw.restype = None
+    lib.ebrake_mc_predict_window.argtypes = [_P, _I, _P, _I, _P, _P, _I, _P, _I, _P, _P, _P, _P, _P, _P]
+    lib.ebrake_mc_predict_window.restype = ctypes.c_int
+    lib.ebrake_mc_predict_windows.argtypes = [_P, _I, _I, _P, _I, _I, _P, _P, _I, _P, _I, _P, _P, _P, _P, _P, _P]
+    lib.ebrake_mc_predict_windows.restype = _I
+    return lib
+
+
+_LIB = _load()
+
+
+def _address(a: np.ndarray, dtype: type, ndim: int) -> int:
+    """Data address of ``a``, after checking what C will assume about it (a wrong layout is memory corruption)."""
+    if a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
+        raise ValueError(f"kernel array must be C-contiguous {np.dtype(dtype)}, {ndim}-d; got {a.dtype} {a.shape}")
+    return a.ctypes.data
+
+
 def fill_raw(state: np.ndarray, out: np.ndarray) -> None:
-    """Fill ``out`` with the next raw SFC64 draws and advance ``state`` (a, b, c, counter)."""
-    a, b, c, w = state[0], state[1], state[2], state[3]
-    for i in range(out.size):
-        tmp = a + b + w
-        w += _STEP
-        a = b ^ (b >> _SHIFT_A)
-        b = c + (c << _SHIFT_B)
-        c = ((c << _ROTATE) | (c >> _ROTATE_BACK)) + tmp
-        out[i] = tmp
-    state[0], state[1], state[2], state[3] = a, b, c, w
+    """Fill ``out`` (uint64) with the next raw SFC64 draws and advance ``state`` (4 uint64: a, b, c, counter)."""
+    if state.shape != (4,):
+        raise ValueError(f"state must have shape (4,), got {state.shape}")
+    _LIB.ebrake_mc_fill_raw(_address(state, np.uint64, 1), _address(out, np.uint64, 1), out.size)
 
 
-@njit(
-    _MOMENTS(_F64_1D, _F32_1D, _F64_2D, _F64_1D, _F32_3D, _U16_1D, _U64_1D, _U64_1D, _F32_3D, _F32_2D),
-    cache=True,
-    nogil=True,
-    error_model="numpy",
-    fastmath={"contract"},
-)
-def predict_window(
-    x: np.ndarray,
-    out: np.ndarray,
-    w1: np.ndarray,
-    b1: np.ndarray,
-    weights: np.ndarray,
-    thresholds: np.ndarray,
-    state: np.ndarray,
-    raw: np.ndarray,
-    acts: np.ndarray,
-    folded: np.ndarray,
-) -> tuple[float, float]:
-    """S = ``out.size`` MC-dropout passes of window ``x`` into ``out``; returns (mean, 1/S variance), slip units.
+class Kernel:
+    """MC-dropout passes of windows with fixed weights, generator state and scratch.
 
-    A non-finite input returns (nan, nan) and draws nothing. ``raw`` holds at
-    least ceil((K + H (L - 1)) S / 4) draws (K active first-layer units),
-    ``acts`` is (2, H, BLOCK) and ``folded`` (H, H) scratch.
+    Parameters
+    ----------
+    w1, b1, weights, thresholds : np.ndarray
+        The network in the layouts of the module docstring.
+    state : np.ndarray
+        (4,) uint64 SFC64 state, advanced in place (write a new seed into it to reseed).
+    samples : int
+        Passes S per window, >= 1.
     """
-    n_layers = weights.shape[0]
-    hidden = w1.shape[1]
-    samples = out.size
-    for i in range(x.size):
-        if not np.isfinite(x[i]):
-            return np.nan, np.nan
-    # Inactive ReLU units are zero whatever their mask, so only the K active ones get masks and weights.
-    h1 = np.empty(hidden)
-    active = np.empty(hidden, np.int64)
-    k = 0
-    for j in range(hidden):
-        acc = b1[j]
-        for i in range(x.size):
-            acc += x[i] * w1[i, j]
-        if acc > 0.0:
-            h1[k] = acc
-            active[k] = j
-            k += 1
-    total = (k + hidden * (n_layers - 1)) * samples
-    fill_raw(state, raw[: (total + 3) // 4])
-    uniforms = raw.view(np.uint16)
-    rows0 = hidden if n_layers > 1 else 1
-    w0 = weights[0]
-    # (mask * h1) W^T = mask (diag(h1) W^T): h1 folds into the first stochastic layer's weights.
-    for kk in range(k):
-        for j in range(rows0):
-            folded[kk, j] = np.float32(h1[kk] * w0[j, active[kk]])
-    zero = np.float32(0.0)
-    one = np.float32(1.0)
-    keep = np.empty(BLOCK, np.float32)
-    for s0 in range(0, samples, BLOCK):
-        nb = min(BLOCK, samples - s0)
-        a = acts[0]
-        for j in range(rows0):
-            bias = w0[j, hidden]
-            aj = a[j]
-            for s in range(nb):
-                aj[s] = bias
-        threshold = thresholds[0]
-        for kk in range(k):
-            start = kk * samples + s0
-            u = uniforms[start : start + nb]
-            for s in range(nb):
-                keep[s] = one if u[s] >= threshold else zero
-            fk = folded[kk]
-            for j in range(rows0):
-                f = fk[j]
-                aj = a[j]
-                for s in range(nb):
-                    aj[s] += f * keep[s]
-        offset = k * samples
-        for layer in range(1, n_layers):
-            a = acts[(layer - 1) % 2]
-            b = acts[layer % 2]
-            threshold = thresholds[layer]
-            # ReLU and dropout in one select: the unit passes when positive and kept.
-            for j in range(hidden):
-                start = offset + j * samples + s0
-                u = uniforms[start : start + nb]
-                aj = a[j]
-                for s in range(nb):
-                    v = aj[s]
-                    aj[s] = v if (v > zero) & (u[s] >= threshold) else zero
-            offset += hidden * samples
-            w = weights[layer]
-            rows = hidden if layer < n_layers - 1 else 1
-            for j in range(rows):
-                bias = w[j, hidden]
-                bj = b[j]
-                for s in range(nb):
-                    bj[s] = bias
-            for i in range(hidden):
-                ai = a[i]
-                for j in range(rows):
-                    wji = w[j, i]
-                    bj = b[j]
-                    for s in range(nb):
-                        bj[s] += wji * ai[s]
-        last = acts[(n_layers - 1) % 2][0]
-        for s in range(nb):
-            out[s0 + s] = last[s]
-    # Moments in float64 about the first pass: exact differences, and exactly 0 for a constant output.
-    first = np.float64(out[0])
-    total_d = 0.0
-    total_d2 = 0.0
-    for s in range(samples):
-        d = np.float64(out[s]) - first
-        total_d += d
-        total_d2 += d * d
-    shift = total_d / samples
-    # Rounding can leave a few 1e-20 below 0 when the passes (nearly) agree.
-    return first + shift, max(total_d2 / samples - shift * shift, 0.0)
 
+    def __init__(
+        self,
+        w1: np.ndarray,
+        b1: np.ndarray,
+        weights: np.ndarray,
+        thresholds: np.ndarray,
+        state: np.ndarray,
+        samples: int,
+    ) -> None:
+        self._inputs, hidden = w1.shape
+        layers = weights.shape[0]
+        if b1.shape != (hidden,) or weights.shape != (layers, hidden, hidden + 1) or thresholds.shape != (layers,):
+            raise ValueError(
+                f"inconsistent kernel shapes: w1 {w1.shape}, b1 {b1.shape}, weights {weights.shape}, "
+                f"thresholds {thresholds.shape}"
+            )
+        if state.shape != (4,) or samples < 1:
+            raise ValueError(f"state must be (4,) and samples >= 1, got {state.shape} and {samples}")
+        self.samples = samples
+        # Kept referenced: C holds only their addresses.
+        self._arrays = (
+            w1,
+            b1,
+            weights,
+            thresholds,
+            state,
+            np.empty((hidden * layers * samples + 3) // 4, dtype=np.uint64),
+            np.empty((2, hidden, BLOCK), dtype=np.float32),
+            np.empty((hidden, hidden), dtype=np.float32),
+        )
+        w1_, b1_, weights_, thresholds_, state_, raw, acts, folded = self._arrays
+        self._network = (
+            _address(w1_, np.float64, 2),
+            _address(b1_, np.float64, 1),
+            hidden,
+            _address(weights_, np.float32, 3),
+            layers,
+            _address(thresholds_, np.uint16, 1),
+            _address(state_, np.uint64, 1),
+            _address(raw, np.uint64, 1),
+            _address(acts, np.float32, 3),
+            _address(folded, np.float32, 2),
+        )
+        self._result = np.empty(3)
+        self._result_address = self._result.ctypes.data
 
-@njit(
-    types.void(
-        _F64_2D, _F32_2D, _F64_1D, _F64_1D, _F64_2D, _F64_1D, _F32_3D, _U16_1D, _U64_1D, _U64_1D, _F32_3D, _F32_2D
-    ),
-    cache=True,
-    nogil=True,
-    error_model="numpy",
-)
-def predict_windows(
-    x: np.ndarray,
-    out: np.ndarray,
-    mean: np.ndarray,
-    variance: np.ndarray,
-    w1: np.ndarray,
-    b1: np.ndarray,
-    weights: np.ndarray,
-    thresholds: np.ndarray,
-    state: np.ndarray,
-    raw: np.ndarray,
-    acts: np.ndarray,
-    folded: np.ndarray,
-) -> None:
-    """:func:`predict_window` on each row of ``x`` (B, 2 n) in turn, moments into ``mean`` and ``variance`` (B,).
+    def window(self, x: np.ndarray, out: np.ndarray) -> tuple[float, float, float] | None:
+        """S passes of window ``x`` ((2 n,) float64) into ``out`` ((S,) float32).
 
-    The passes go to the rows of ``out`` (B, S), or all to its one row when it is (1, S) (passes not wanted).
-    """
-    for i in range(x.shape[0]):
-        row = out[i if out.shape[0] > 1 else 0]
-        mean[i], variance[i] = predict_window(x[i], row, w1, b1, weights, thresholds, state, raw, acts, folded)
+        Returns (mean, 1/S variance, window slip) in slip units, or None for a
+        non-finite input (then nothing is drawn).
+        """
+        if x.shape != (self._inputs,) or out.shape != (self.samples,):
+            raise ValueError(f"window must be ({self._inputs},) and out ({self.samples},), got {x.shape}, {out.shape}")
+        status = _LIB.ebrake_mc_predict_window(
+            _address(x, np.float64, 1),
+            self._inputs,
+            _address(out, np.float32, 1),
+            self.samples,
+            *self._network,
+            self._result_address,
+        )
+        if status:
+            return None
+        r = self._result
+        return float(r[0]), float(r[1]), float(r[2])
+
+    def windows(self, x: np.ndarray, out: np.ndarray, results: np.ndarray) -> int:
+        """:meth:`window` on each row of ``x`` (B, 2 n) in turn; (mean, variance, window slip) into ``results`` (B, 3).
+
+        The passes go to the rows of ``out`` (B, S), or all to its one row when it is (1, S). Returns the
+        index + 1 of the first non-finite window (nothing is drawn for it or after it), else 0.
+        """
+        count = x.shape[0]
+        if x.shape != (count, self._inputs) or results.shape != (count, 3) or out.shape[1:] != (self.samples,):
+            raise ValueError(f"inconsistent batch shapes: x {x.shape}, out {out.shape}, results {results.shape}")
+        if out.shape[0] not in (1, count):
+            raise ValueError(f"out must have 1 or {count} rows, got {out.shape[0]}")
+        return int(
+            _LIB.ebrake_mc_predict_windows(
+                _address(x, np.float64, 2),
+                count,
+                self._inputs,
+                _address(out, np.float32, 2),
+                out.shape[0],
+                self.samples,
+                *self._network,
+                _address(results, np.float64, 2),
+            )
+        )

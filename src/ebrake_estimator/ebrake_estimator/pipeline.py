@@ -92,7 +92,13 @@ def load_predictor(path: str | Path = DEFAULT_ARTIFACT, samples: int = 500, wind
     """
     artifact = load_artifact(path, expected_window=window)
     cal = artifact.calibration
-    config = McDropoutConfig(samples=samples, observation_variance=cal.sigma_obs, variance_scale=cal.mc_scale)
+    config = McDropoutConfig(
+        samples=samples,
+        observation_variance=cal.sigma_obs,
+        variance_scale=cal.mc_scale,
+        slip_edges=cal.slip_edges,
+        band_scales=cal.band_scales,
+    )
     return McDropoutPredictor(artifact.model, config)
 
 

@@ -303,7 +303,10 @@ def parameter_problem(node: Node, param: Parameter) -> str | None:
 
 
 def guard_parameters(
-    node: Node, guard: InputGuard, startup_only: Callable[[str], bool] | Iterable[str] = ()
+    node: Node,
+    guard: InputGuard,
+    startup_only: Callable[[str], bool] | Iterable[str] = (),
+    on_reject: Callable[[], None] | None = None,
 ) -> Callable[[str], bool]:
     """Log and count every rejected runtime parameter update of ``node``; refuse the startup-only ones.
 
@@ -312,6 +315,8 @@ def guard_parameters(
     (key ``"parameter <name>"``); an on-set callback refuses the parameters for which
     ``startup_only(name)`` is true (the node reads them once). A node's own on-set callback, for
     checks across parameters, calls ``guard.reject("parameter", name, value, why)`` itself.
+    ``on_reject`` runs after a request with a rejection, for the node to publish its
+    ``/diagnostics`` at once: its next periodic message may never come (the roll can end first).
 
     Returns
     -------
@@ -325,12 +330,16 @@ def guard_parameters(
             return name in names
 
     def pre_set(params: list[Parameter]) -> list[Parameter]:
+        rejected = False
         for param in params:
             why = parameter_problem(node, param)
             if why is None and startup_only(param.name):
                 why = "read at startup only"
             if why is not None:
                 guard.reject("parameter", param.name, param.value, why)
+                rejected = True
+        if rejected and on_reject is not None:
+            on_reject()
         return params
 
     def on_set(params: list[Parameter]) -> SetParametersResult:

@@ -201,7 +201,7 @@ class SimNode(Node):
         self.plant = Plant(p["scenario"], load_aircraft(aircraft_file), config)
         self._max_torque = config.actuator.max_torque
         self.guard = InputGuard(self.get_logger(), "sim: inputs")
-        guard_parameters(self, self.guard, lambda name: True)
+        guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
         self.plant.reset(p["seed"])
         self._step_ns = 1e9 / config.rate_hz
         self._clock_every = 1 if self._mode == "lockstep" else max(1, round(WALL_CLOCK_PERIOD_S * config.rate_hz))
@@ -356,10 +356,17 @@ class SimNode(Node):
         status.deadline_misses = self.deadline_misses
         status.reason = self.plant.reason
         self._pub_status.publish(status)
+        self._publish_diagnostics(ns)
+
+    def _publish_diagnostics(self, ns: int) -> None:
         extra = {"missed_steps": self.missed_steps, "stale_commands": self.stale_commands}
         extra["deadline_misses"] = self.deadline_misses
         extra["schedule_slip_s"] = round(self.schedule_slip, 6)
         self._pub_diag.publish(self.guard.diagnostics(ns, extra))
+
+    def _diagnostics_now(self) -> None:
+        """/diagnostics now, stamped with the plant's step (a parameter was rejected between steps)."""
+        self._publish_diagnostics(round(self.plant.step_index * self._step_ns))
 
     def _wait_for_graph(self) -> bool:
         """Wait (bounded) for the controller and the listeners; True once they are there."""
@@ -379,6 +386,11 @@ class SimNode(Node):
                 return False
             self._executor.spin_once(timeout_sec=min(remaining, 0.05))
         return True
+
+    def destroy_node(self) -> None:
+        """Release the lockstep wait set first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        self._waiter.destroy()
+        super().destroy_node()
 
     def run(self) -> int:
         """Simulate the roll to its end; returns the process exit status."""

@@ -76,5 +76,12 @@ class SubscriptionWaiter:
         return self.take_all()
 
     def destroy(self) -> None:
-        """Release the SIGINT guard condition."""
+        """Release the wait set and the SIGINT guard condition, before the node and its context go.
+
+        Left to the garbage collector, they would be finalized in any order during interpreter
+        shutdown, after the context, while rclpy's signal handler may still trigger the guard
+        condition (a second signal arrives while a node exits).
+        """
+        self._wait_set.clear_entities()
+        self._wait_set.destroy_when_not_in_use()
         self._sigint.destroy()
