@@ -222,7 +222,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # The part of a window's time no vectorizing can shorten: the mask generator's serial raw draws.
     draws = np.empty(round(active + model.config.hidden * (model.config.layers - 1)) * s // 4, dtype=np.uint64)
-    state = np.array(np.random.SFC64(args.seed).state["state"]["state"], dtype=np.uint64)
+    state = mc_kernel.seed_state(args.seed)
 
     rls = RlsBaseline()
     pairs = [(float(a), float(b)) for a, b in zip(pool[:, 0], pool[:, 1], strict=True)]

@@ -319,7 +319,7 @@ def test_kernel_generator_is_numpy_sfc64() -> None:
     # The kernel's generator must be numpy's SFC64 draw for draw, across calls, or the replay tests above
     # would compare against a different stream than the one documented.
     seed = 123
-    state = np.array(np.random.SFC64(seed).state["state"]["state"], dtype=np.uint64)
+    state = mc_kernel.seed_state(seed)
     reference = np.random.SFC64(seed)
     for size in (1, 7, 5000):
         out = np.empty(size, dtype=np.uint64)

@@ -130,11 +130,6 @@ def _dropout(p: float) -> tuple[np.uint16, float]:
     return np.uint16(threshold), _LEVELS / (_LEVELS - threshold)
 
 
-def _seed_state(seed: int) -> np.ndarray:
-    """Initial (a, b, c, counter) of numpy's SFC64 seeded with ``seed``, as the kernel's (4,) uint64 state."""
-    return np.array(np.random.SFC64(seed).state["state"]["state"], dtype=np.uint64)
-
-
 class McDropoutPredictor:
     """MC-dropout mean and sigma of a SlipMLP, computed by a compiled kernel from a copy of its weights.
 
@@ -190,7 +185,7 @@ class McDropoutPredictor:
             rows = linear.weight.shape[0]
             self._weights[k, :rows, :hidden] = array(linear.weight) * scale
             self._weights[k, :rows, hidden] = array(linear.bias)
-        self._state = _seed_state(config.seed)
+        self._state = mc_kernel.seed_state(config.seed)
         self._out = np.empty((1, config.samples), dtype=np.float32)
         self._kernel = mc_kernel.Kernel(
             self._w1, self._b1, self._weights, self._thresholds, self._state, config.samples
@@ -210,7 +205,7 @@ class McDropoutPredictor:
         """Restart the mask generator from ``seed`` (>= 0)."""
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
-        self._state[:] = _seed_state(seed)
+        self._state[:] = mc_kernel.seed_state(seed)
 
     def _sigma(self, mc_variance: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         c = self._config

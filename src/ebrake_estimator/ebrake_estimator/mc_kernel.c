@@ -10,6 +10,9 @@
 
 #define BLOCK 64 /* passes computed together: a (H, BLOCK) float block stays in L1 (7.7 kB at H = 30) */
 
+/* The caller sizes the activation scratch (2 x H x BLOCK floats) from this, so the two cannot disagree. */
+int64_t ebrake_mc_block(void) { return BLOCK; }
+
 void ebrake_mc_fill_raw(uint64_t *state, uint64_t *out, int64_t count)
 {
     uint64_t a = state[0], b = state[1], c = state[2], w = state[3];

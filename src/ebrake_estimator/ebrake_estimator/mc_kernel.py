@@ -34,9 +34,6 @@ from pathlib import Path
 
 import numpy as np
 
-BLOCK = 64
-"""Passes computed together in the C code (its ``BLOCK``); sizes the activation scratch."""
-
 LIBRARY = Path(__file__).with_name("_mc_kernel.so")
 """The compiled kernel, built by ``scripts/setup.sh``."""
 
@@ -50,6 +47,8 @@ def _load() -> ctypes.CDLL:
     # PyDLL keeps the GIL for the 20 us of a call: nothing else in the node needs it meanwhile, and the call
     # then interleaves with the interpreter (signals, shutdown) exactly as a C extension call does.
     lib = ctypes.PyDLL(str(LIBRARY))
+    lib.ebrake_mc_block.argtypes = []
+    lib.ebrake_mc_block.restype = _I
     lib.ebrake_mc_fill_raw.argtypes = [_P, _P, _I]
     lib.ebrake_mc_fill_raw.restype = None
     lib.ebrake_mc_predict_window.argtypes = [_P, _I, _P, _I, _P, _P, _I, _P, _I, _P, _P, _P, _P, _P, _P]
@@ -61,12 +60,20 @@ def _load() -> ctypes.CDLL:
 
 _LIB = _load()
 
+BLOCK = int(_LIB.ebrake_mc_block())
+"""Passes the C code computes together (its ``BLOCK``); sizes the activation scratch."""
+
 
 def _address(a: np.ndarray, dtype: type, ndim: int) -> int:
     """Data address of ``a``, after checking what C will assume about it (a wrong layout is memory corruption)."""
     if a.dtype != dtype or a.ndim != ndim or not a.flags.c_contiguous:
         raise ValueError(f"kernel array must be C-contiguous {np.dtype(dtype)}, {ndim}-d; got {a.dtype} {a.shape}")
     return a.ctypes.data
+
+
+def seed_state(seed: int) -> np.ndarray:
+    """Initial (a, b, c, counter) of numpy's SFC64 seeded with ``seed`` (>= 0), as the kernel's (4,) uint64 state."""
+    return np.array(np.random.SFC64(seed).state["state"]["state"], dtype=np.uint64)
 
 
 def fill_raw(state: np.ndarray, out: np.ndarray) -> None:

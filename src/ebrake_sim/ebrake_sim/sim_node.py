@@ -52,7 +52,7 @@ from rosgraph_msgs.msg import Clock
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.input_guard import DIAGNOSTICS_TOPIC, InputGuard, guard_parameters
+from ebrake_sim.input_guard import DIAGNOSTICS_TOPIC, InputGuard, StepClock, guard_parameters
 from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
 from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
@@ -203,7 +203,7 @@ class SimNode(Node):
         self.guard = InputGuard(self.get_logger(), "sim: inputs")
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
         self.plant.reset(p["seed"])
-        self._step_ns = 1e9 / config.rate_hz
+        self._step_clock = StepClock(config.rate_hz)
         self._clock_every = 1 if self._mode == "lockstep" else max(1, round(WALL_CLOCK_PERIOD_S * config.rate_hz))
 
         qos = QoSProfile(
@@ -299,7 +299,7 @@ class SimNode(Node):
     def _publish_step(self, state: int) -> None:
         plant = self.plant
         k = plant.step_index
-        ns = round(k * self._step_ns)
+        ns = self._step_clock.stamp_ns(k)
         m = plant.measure()
         t = plant.truth()
 
@@ -366,7 +366,7 @@ class SimNode(Node):
 
     def _diagnostics_now(self) -> None:
         """/diagnostics now, stamped with the plant's step (a parameter was rejected between steps)."""
-        self._publish_diagnostics(round(self.plant.step_index * self._step_ns))
+        self._publish_diagnostics(self._step_clock.stamp_ns(self.plant.step_index))
 
     def _wait_for_graph(self) -> bool:
         """Wait (bounded) for the controller and the listeners; True once they are there."""
