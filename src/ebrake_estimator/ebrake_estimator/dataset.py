@@ -14,7 +14,7 @@ import json
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -25,6 +25,19 @@ def _log_params(curve: Burckhardt) -> np.ndarray:
     return np.log([curve.b1, curve.b2, curve.b3])
 
 
+PATH_RECIPE: dict[str, Any] = {
+    "roads": {name: asdict(ROADS[name]) for name in ("snow", "wet", "dry")},
+    "below_snow": 0.5,
+    "past_dry": 1.0,
+    "corner": (2.0, 6.0, 0.7),
+}
+"""What the path knots are computed from: decimal inputs only, identical on every machine.
+
+The knots themselves go through ``exp``/``log``, whose last bits depend on the CPU's
+dispatch path, so provenance hashes this recipe and never the knots.
+"""
+
+
 def _path_knots() -> tuple[Burckhardt, ...]:
     snow, wet, dry = (_log_params(ROADS[name]) for name in ("snow", "wet", "dry"))
     # Below snow the path goes on along the snow->wet direction (half a segment back, lambda* 0.040,
@@ -33,9 +46,9 @@ def _path_knots() -> tuple[Burckhardt, ...]:
     # the family stays monotone in friction at every slip up to there. Then it turns towards the upper
     # corner of the authors' diagonal (2.0, 6.0, 0.7), which keeps mu* at 1.66 at lambda* 0.3 instead
     # of the mu* of 2.7 that the wet->dry direction reaches there.
-    icy = snow - 0.5 * (wet - snow)
-    sticky = dry + (dry - wet)
-    knots = (icy, snow, wet, dry, sticky, np.log([2.0, 6.0, 0.7]))
+    icy = snow - PATH_RECIPE["below_snow"] * (wet - snow)
+    sticky = dry + PATH_RECIPE["past_dry"] * (dry - wet)
+    knots = (icy, snow, wet, dry, sticky, np.log(PATH_RECIPE["corner"]))
     return tuple(Burckhardt(*(float(v) for v in np.exp(k))) for k in knots)
 
 
@@ -200,8 +213,12 @@ class DatasetConfig:
         return {"train": self.n_train, "val": self.n_val, "test": self.n_test}[split]
 
     def settings_hash(self) -> str:
-        """SHA-256 of the settings and the path knots: equal hashes mean identical data."""
-        payload = {"config": asdict(self), "knots": [asdict(k) for k in PATH_KNOTS]}
+        """SHA-256 of the settings and the path recipe: equal hashes mean the same data up to rounding.
+
+        Only decimal inputs go in (this config and :data:`PATH_RECIPE`), never derived
+        floating-point values, so the hash is the same on every CPU.
+        """
+        payload = {"config": asdict(self), "path": PATH_RECIPE}
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
