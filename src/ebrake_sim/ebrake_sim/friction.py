@@ -1,8 +1,9 @@
-"""Burckhardt tire-road friction model and the paper's reference roads."""
+"""Burckhardt tire-road friction model, the paper's reference roads and the standard Burckhardt table."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +17,13 @@ class Burckhardt:
     The paper's eq. (4) prints the exponent without its minus sign; the
     model of Burckhardt (1993) and Kiencke & Nielsen has it, and only with it
     does the curve have the single peak the paper describes.
+
+    The curve is concave, zero at lambda = 0, and peaks at lambda* = ln(b1 b2 / b3) / b2. A curve
+    is accepted only if it is physical on slip [0, 1]: it rises from zero (b3 < b1 b2; otherwise
+    the friction is negative for every slip > 0), it stays non-negative up to lambda = 1
+    (mu(1) = b1 (1 - exp(-b2)) - b3 >= 0), and its peak is inside (0, 1). The one exception is
+    b3 = 0 (the table's ice): the friction then rises up to lambda = 1, which is taken as its
+    lambda* (:attr:`has_interior_peak` is False).
 
     Parameters
     ----------
@@ -38,6 +46,23 @@ class Burckhardt:
                 raise ValueError(f"Burckhardt.{name} must be a finite number > {low}, got {value!r}")
         if not math.isfinite(self.b3) or self.b3 < 0.0:
             raise ValueError(f"Burckhardt.b3 must be a finite number >= 0, got {self.b3!r}")
+        b1, b2, b3 = self.b1, self.b2, self.b3
+        if b3 >= b1 * b2:
+            raise ValueError(
+                f"Burckhardt.b3 must be < b1 b2 = {b1 * b2!r} (else the friction is negative for every slip > 0),"
+                f" got {b3!r}"
+            )
+        end = b1 * (1.0 - math.exp(-b2)) - b3
+        if end < 0.0:
+            raise ValueError(
+                f"Burckhardt.b3 must be <= b1 (1 - exp(-b2)) = {b1 * (1.0 - math.exp(-b2))!r} (friction >= 0 up"
+                f" to slip 1), got {b3!r}"
+            )
+        if b3 > 0.0 and b3 <= b1 * b2 * math.exp(-b2):
+            raise ValueError(
+                f"Burckhardt.b3 must be > b1 b2 exp(-b2) = {b1 * b2 * math.exp(-b2)!r} (a friction peak inside"
+                f" slip (0, 1)) or exactly 0 (rising up to slip 1, as on ice), got {b3!r}"
+            )
 
     def mu(self, slip: ArrayLike) -> np.ndarray | float:
         """Friction coefficient at slip ``slip`` (dimensionless, 0..1)."""
@@ -52,16 +77,37 @@ class Burckhardt:
         return float(value) if value.ndim == 0 else value
 
     @property
+    def has_interior_peak(self) -> bool:
+        """True unless b3 = 0 (friction rising up to slip 1)."""
+        return self.b3 > 0.0
+
+    @property
     def optimal_slip(self) -> float:
-        """Slip lambda* at the friction peak: ln(b1 b2 / b3) / b2 (1 when b3 = 0 or no interior peak)."""
-        if self.b3 == 0.0 or self.b1 * self.b2 <= self.b3:
-            return 1.0 if self.b3 == 0.0 else 0.0
-        return min(math.log(self.b1 * self.b2 / self.b3) / self.b2, 1.0)
+        """Slip lambda* at the friction peak: ln(b1 b2 / b3) / b2, or 1 when b3 = 0."""
+        if self.b3 == 0.0:
+            return 1.0
+        return math.log(self.b1 * self.b2 / self.b3) / self.b2
 
     @property
     def peak_friction(self) -> float:
         """Friction mu* at the peak, dimensionless."""
         return float(self.mu(self.optimal_slip))
+
+    def scalar_functions(self) -> tuple[Callable[[float], float], Callable[[float], float]]:
+        """(mu, |d mu / d lambda|) of one float, mu odd in lambda (see ``FrictionLaw``)."""
+        b1, nb2, b3, b12 = self.b1, -self.b2, self.b3, self.b1 * self.b2
+        exp = math.exp
+
+        def mu(lam: float) -> float:
+            if lam >= 0.0:
+                return b1 * (1.0 - exp(nb2 * lam)) - b3 * lam
+            return b1 * (exp(-(nb2 * lam)) - 1.0) - b3 * lam
+
+        def abs_slope(lam: float) -> float:
+            slope = b12 * exp(nb2 * (lam if lam >= 0.0 else -lam)) - b3
+            return slope if slope >= 0.0 else -slope
+
+        return mu, abs_slope
 
 
 ROADS: dict[str, Burckhardt] = {
@@ -71,10 +117,27 @@ ROADS: dict[str, Burckhardt] = {
 }
 """The paper's reference roads (section II-A): asphalt dry, asphalt wet, snow."""
 
+TABLE_ROADS: dict[str, Burckhardt] = {
+    "asphalt_dry": Burckhardt(1.2801, 23.99, 0.52),
+    "asphalt_wet": Burckhardt(0.857, 33.822, 0.347),
+    "concrete_dry": Burckhardt(1.1973, 25.168, 0.5373),
+    "cobblestone_dry": Burckhardt(1.3713, 6.4565, 0.6691),
+    "cobblestone_wet": Burckhardt(0.4004, 33.708, 0.1204),
+    "snow": Burckhardt(0.1946, 94.129, 0.0646),
+    "ice": Burckhardt(0.05, 306.39, 0.0),
+}
+"""The standard Burckhardt table (Kiencke & Nielsen, *Automotive Control Systems*, 2nd ed., Springer 2005).
+
+Asphalt dry and wet and snow are the paper's ``dry``, ``wet``, ``snow``. Ice has c3 = 0: its
+friction rises up to slip 1 with no interior peak, so its lambda* is 1 (the end of the slip
+range) and :attr:`Burckhardt.has_interior_peak` is False; leave it out of any lambda* statistic.
+"""
+
 
 def road(name: str) -> Burckhardt:
-    """Reference road by name (``dry``, ``wet`` or ``snow``, case-insensitive)."""
-    try:
-        return ROADS[name.lower()]
-    except KeyError:
-        raise ValueError(f"surface must be one of {sorted(ROADS)}, got {name!r}") from None
+    """A named road (case-insensitive): a paper road (``dry``, ``wet``, ``snow``) or a ``TABLE_ROADS`` name."""
+    key = name.lower()
+    found = ROADS.get(key) or TABLE_ROADS.get(key)
+    if found is None:
+        raise ValueError(f"surface must be one of {sorted(set(ROADS) | set(TABLE_ROADS))}, got {name!r}")
+    return found
