@@ -11,9 +11,13 @@ MC-dropout seed, so policies differ only by what they decide. Without the traine
 model (``src/ebrake_estimator/models/slip_mlp.pt`` or ``--model``) the estimate
 policies are skipped and the summary says so.
 
+``--actuator slow medium fast`` repeats the campaign for each brake actuator preset
+(ebrake_sim.actuator_presets; default ``slow``, the aircraft file's).
+
 Writes to ``--out``: ``results.json`` (every run's metrics and the settings),
-``summary.md`` (tables and the targets checked), ``traces/*.png`` (slip, set point
-and estimate per scenario) and ``stopping_distance.png``.
+``summary.md`` (tables and the targets checked, one section per actuator), and per
+actuator ``<actuator>/traces/*.png`` (slip, set point and estimate per scenario) and
+``<actuator>/stopping_distance.png``.
 """
 
 from __future__ import annotations
@@ -44,7 +48,9 @@ from ebrake_controller.metrics import MetricSettings, compute_metrics, transitio
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, ArtifactError  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
+from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
 from ebrake_sim.aircraft import load_aircraft  # noqa: E402
+from ebrake_tools.report import strict_json  # noqa: E402
 
 TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
 """Table I of Crocetti et al. 2021, in the table's order."""
@@ -69,13 +75,13 @@ def _init_worker(model: str | None, settings: EstimatorSettings) -> None:
                                                              load_aircraft(), settings)  # fmt: skip
 
 
-def _run(task: tuple[str, str, float | None, int]) -> dict:
+def _run(task: tuple[str, str, float | None, int, str]) -> dict:
     """One landing; metrics plus a decimated trace of the left wheel."""
-    scenario, policy, fixed, seed = task
+    scenario, policy, fixed, seed, actuator = task
     overrides = {"policy": policy} if fixed is None else {"policy": policy, "fixed_setpoint": fixed}
     config = load_controller_config(**overrides)
     start = time.perf_counter()
-    result = run_closed_loop(scenario, config, _pipeline, seed=seed)
+    result = run_closed_loop(scenario, config, _pipeline, seed=seed, actuator=actuator)
     wall = time.perf_counter() - start
     metrics = compute_metrics(result, MetricSettings())
     land = result.landing
@@ -100,6 +106,7 @@ def _run(task: tuple[str, str, float | None, int]) -> dict:
         "scenario": scenario,
         "policy": policy if fixed is None else f"fixed@{fixed:.2f}",
         "seed": seed,
+        "actuator": actuator,
         "metrics": {**metrics.as_dict(), "normalized_sigma_steady": nu_steady},
         "transitions": changes,
         "reason": land.reason,
@@ -107,17 +114,6 @@ def _run(task: tuple[str, str, float | None, int]) -> dict:
         "wall_s": wall,
         "trace": trace,
     }
-
-
-def _plain(value: object) -> object:
-    """JSON-ready copy: NaN becomes null and infinities strings (strict JSON has neither)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    return value
 
 
 def _finite(x: float) -> str:
@@ -286,10 +282,21 @@ def main(argv: list[str] | None = None) -> int:
                         help="set points of the fixed policy")  # fmt: skip
     parser.add_argument("--policies", nargs="+", default=["mlp", "oracle", "fixed", "uncertainty_aware"])
     parser.add_argument("--scenarios", nargs="+", default=list(TABLE_I), help="subset of Table I")
+    parser.add_argument(
+        "--actuator",
+        nargs="+",
+        default=["slow"],
+        help=f"brake actuator presets, each a separate campaign: {', '.join(ACTUATOR_PRESETS)}",
+    )
     parser.add_argument("--workers", type=int, default=2, help="processes, at most 2 (the machine is shared)")
     parser.add_argument("--decimation", type=int, default=EstimatorSettings().decimation, help="estimate every N steps")
     parser.add_argument("--samples", type=int, default=EstimatorSettings().samples, help="MC-dropout passes S")
     args = parser.parse_args(argv)
+    try:
+        for name in args.actuator:
+            check_preset_name(name)
+    except ValueError as exc:
+        parser.error(f"--actuator: {exc}")
     workers = max(1, min(args.workers, 2))
     settings = EstimatorSettings(decimation=args.decimation, samples=args.samples)
     notes = []
@@ -302,13 +309,14 @@ def main(argv: list[str] | None = None) -> int:
     policies = [p for p in args.policies if model is not None or p not in ESTIMATE_POLICIES]
     fixed_names = [f"fixed@{x:.2f}" for x in args.fixed] if "fixed" in policies else []
     tasks = []
-    for scenario in args.scenarios:
-        for seed in args.seeds:
-            for policy in policies:
-                if policy == "fixed":
-                    tasks += [(scenario, policy, x, seed) for x in args.fixed]
-                else:
-                    tasks.append((scenario, policy, None, seed))
+    for actuator in args.actuator:
+        for scenario in args.scenarios:
+            for seed in args.seeds:
+                for policy in policies:
+                    if policy == "fixed":
+                        tasks += [(scenario, policy, x, seed, actuator) for x in args.fixed]
+                    else:
+                        tasks.append((scenario, policy, None, seed, actuator))
     # Long rolls first (snow), so that two workers finish together.
     tasks.sort(key=lambda t: -sum(ch == "S" for ch in t[0].upper()))
     print(f"{len(tasks)} runs on {workers} worker(s) ...", flush=True)
@@ -318,7 +326,8 @@ def main(argv: list[str] | None = None) -> int:
         runs = []
         for i, run in enumerate(pool.imap_unordered(_run, tasks), 1):
             runs.append(run)
-            print(f"[{i}/{len(tasks)}] {run['scenario']:4s} {run['policy']:18s} seed {run['seed']}: "
+            print(f"[{i}/{len(tasks)}] {run['actuator']:6s} {run['scenario']:4s} {run['policy']:18s} "
+                  f"seed {run['seed']}: "
                   f"{run['metrics']['stopping_distance']:.2f} m ({run['wall_s']:.1f} s)", flush=True)  # fmt: skip
     elapsed = time.perf_counter() - start
     notes.append(f"{len(runs)} runs in {elapsed:.0f} s wall on {workers} worker(s)")
@@ -329,10 +338,17 @@ def main(argv: list[str] | None = None) -> int:
         )
     args.out.mkdir(parents=True, exist_ok=True)
     columns = [p for p in policies if p != "fixed"] + fixed_names
-    (args.out / "summary.md").write_text(summarize(runs, args.scenarios, policies, fixed_names, args.seeds, notes))
+    sections = []
+    for actuator in args.actuator:
+        mine = [r for r in runs if r["actuator"] == actuator]
+        text = summarize(mine, args.scenarios, policies, fixed_names, args.seeds, notes)
+        sections.append(text.replace("# Closed-loop campaign", f"# Closed-loop campaign, actuator `{actuator}`", 1))
+        plot(mine, args.scenarios, args.out / actuator, columns, args.seeds[0])
+    (args.out / "summary.md").write_text("\n".join(sections))
     payload = {
         "settings": {
             "seeds": args.seeds,
+            "actuators": {name: asdict(ACTUATOR_PRESETS[name]) for name in args.actuator},
             "fixed": args.fixed,
             "policies": policies,
             "estimator": asdict(settings),
@@ -342,10 +358,9 @@ def main(argv: list[str] | None = None) -> int:
         },  # fmt: skip
         "runs": [{k: v for k, v in r.items() if k != "trace"} for r in runs],
     }
-    (args.out / "results.json").write_text(json.dumps(_plain(payload), indent=1))
-    plot(runs, args.scenarios, args.out, columns, args.seeds[0])
+    (args.out / "results.json").write_text(json.dumps(strict_json(payload), indent=1, allow_nan=False))
     print((args.out / "summary.md").read_text())
-    print(f"wrote {args.out}/summary.md, results.json, stopping_distance.png, traces/")
+    print(f"wrote {args.out}/summary.md, results.json, and per actuator <actuator>/stopping_distance.png, traces/")
     return 0
 
 

@@ -48,7 +48,9 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
     )
 
 
-def result_from_bag(bag: str | Path | BagData, policy: str, scenario: str, seed: int) -> ClosedLoopResult:
+def result_from_bag(
+    bag: str | Path | BagData, policy: str, scenario: str, seed: int, actuator: str = ""
+) -> ClosedLoopResult:
     """The :class:`ClosedLoopResult` of a recorded graph run.
 
     Parameters
@@ -59,6 +61,8 @@ def result_from_bag(bag: str | Path | BagData, policy: str, scenario: str, seed:
         Set-point policy and scenario of the run (for labels).
     seed : int
         Seed of the run.
+    actuator : str
+        Label of the brake actuator of the run (for labels).
 
     Raises
     ------
@@ -121,4 +125,5 @@ def result_from_bag(bag: str | Path | BagData, policy: str, scenario: str, seed:
         limiting=per_step(cmd["torque"] < cmd["pilot_demand"][:, None] - 1e-9, False),
         pilot_demand=per_step(cmd["pilot_demand"], np.nan),
         measured_slip=np.full((len(steps), 2), np.nan),
+        actuator=actuator,
     )

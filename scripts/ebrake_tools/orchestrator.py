@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ebrake_msgs.msg import SimStatus
+from ebrake_sim.actuator_presets import check_preset_name
 from ebrake_tools.bag import acknowledged_counts
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
@@ -76,6 +77,9 @@ class GraphRunConfig:
         Folder for the bag, the node logs and the report.
     policy : str
         Set-point policy of the controller, one of ``POLICIES``.
+    actuator : str
+        Brake actuator preset of the simulator (``ACTUATOR_PRESETS``); "" for the scenario file's,
+        else the aircraft file's.
     seed : int
         Seed of the sensor noise and the MC-dropout sampling, >= 0.
     mode : str
@@ -97,6 +101,7 @@ class GraphRunConfig:
     scenario: str
     out_dir: Path
     policy: str = "mlp"
+    actuator: str = ""
     seed: int = 0
     mode: str = "lockstep"
     record: bool = True
@@ -111,6 +116,11 @@ class GraphRunConfig:
     def __post_init__(self) -> None:
         if self.policy not in POLICIES:
             raise ValueError(f"GraphRunConfig.policy must be one of {POLICIES}, got {self.policy!r}")
+        if self.actuator:
+            try:
+                check_preset_name(self.actuator)
+            except ValueError as exc:
+                raise ValueError(f"GraphRunConfig.actuator: {exc}") from None
         if self.mode not in MODES:
             raise ValueError(f"GraphRunConfig.mode must be one of {MODES}, got {self.mode!r}")
         if self.seed < 0:
@@ -334,6 +344,7 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
             "scenario": config.scenario,
             "mode": config.mode,
             "min_subscribers": listeners,
+            **({"actuator": config.actuator} if config.actuator else {}),
             **seed,
             **config.sim_params,
         },

@@ -107,6 +107,19 @@ def plot_speed_distance(result: ClosedLoopResult, path: Path) -> None:
     _finish(fig, (top, bottom), result, path)
 
 
+def strict_json(value: object) -> object:
+    """JSON-ready copy: NaN becomes null, +-inf the strings "inf" / "-inf" (strict JSON has neither)."""
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if isinstance(value, float | np.floating):
+        value = float(value)
+        if not math.isfinite(value):
+            return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
 def _fmt(value: float) -> str:
     return "n/a" if value is None or (isinstance(value, float) and math.isnan(value)) else f"{value:.4g}"
 
@@ -143,7 +156,7 @@ def write_report(
         "units": METRIC_UNITS,
         "run": info,
     }
-    (out / "metrics.json").write_text(json.dumps(payload, indent=2, default=float) + "\n")
+    (out / "metrics.json").write_text(json.dumps(strict_json(payload), indent=2, allow_nan=False) + "\n")
     plots = {
         "estimate.png": plot_estimate,
         "slip_friction.png": plot_slip_friction,

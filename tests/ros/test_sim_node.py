@@ -199,8 +199,9 @@ def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, 
         ({"rate_hz": 5.0}, "rate_hz"),
         ({"mode": "fast"}, "mode must be one of"),
         ({"seed": 1.5}, "seed"),
+        ({"actuator": "turbo"}, "unknown actuator preset 'turbo'; allowed: slow, medium, fast"),
     ],
-    ids=["unknown-scenario", "rate-out-of-range", "bad-mode", "seed-not-an-integer"],
+    ids=["unknown-scenario", "rate-out-of-range", "bad-mode", "seed-not-an-integer", "unknown-actuator-preset"],
 )
 def test_bad_parameters_exit_with_a_clear_error(ros_env, tmp_path, params, message):
     sim = start_node("ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path, params=params)

@@ -16,17 +16,19 @@ the MC-dropout masks are both seeded with ``seed``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ebrake_controller.controller import Controller, ControllerConfig
 from ebrake_controller.interfaces import WHEELS
+from ebrake_controller.setpoint import ESTIMATE_POLICIES
 from ebrake_estimator.pipeline import EstimatorPipeline
+from ebrake_sim.actuator_presets import actuator_label, actuator_preset, resolve_actuator
 from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.landing import LandingRecorder, LandingResult
 from ebrake_sim.plant import REASON_DIVERGED, LandingConfig, Plant
-from ebrake_sim.runway import Scenario
+from ebrake_sim.runway import Scenario, load_scenario
 
 NO_MODE = -1
 """Mode recorded for the final row, which no command answers."""
@@ -87,6 +89,9 @@ class ClosedLoopResult:
         Pilot's demand per wheel, N m.
     measured_slip : ndarray, (K + 1, 2)
         Slip the controller formed from the measurement, 1.
+    actuator : str
+        Label of the brake actuator: its preset name, or ``time_constant s, rate_limit N m/s`` for
+        one given by parameters.
     """
 
     landing: LandingResult
@@ -97,6 +102,7 @@ class ClosedLoopResult:
     limiting: np.ndarray
     pilot_demand: np.ndarray
     measured_slip: np.ndarray
+    actuator: str = ""
 
 
 def run_closed_loop(
@@ -106,6 +112,7 @@ def run_closed_loop(
     aircraft: AircraftParams | None = None,
     landing_config: LandingConfig | None = None,
     seed: int = 0,
+    actuator: str | None = None,
 ) -> ClosedLoopResult:
     """Run one landing with the anti-skid controller in the loop.
 
@@ -121,9 +128,14 @@ def run_closed_loop(
     aircraft : AircraftParams, optional
         Plant and controller model; default ``config/p180.yaml`` of ebrake_sim.
     landing_config : LandingConfig, optional
-        Step rate, stop speed, actuator, sensors; default ``LandingConfig()``.
+        Step rate, stop speed, actuator, sensors; default ``LandingConfig()`` with the actuator
+        of the scenario file's ``actuator`` preset if it names one. A given config is used as is
+        (its actuator too) unless ``actuator`` names a preset.
     seed : int
         Seed of the sensor noise and of the MC-dropout masks, >= 0.
+    actuator : str, optional
+        Brake actuator preset (``ebrake_sim.actuator_presets.ACTUATOR_PRESETS``); overrides the
+        scenario's and the landing config's actuator.
 
     Returns
     -------
@@ -132,13 +144,20 @@ def run_closed_loop(
     Raises
     ------
     ValueError
-        A policy that needs the estimator without one, or bad scenario or parameters.
+        A policy that needs the estimator without one, an unknown actuator preset (the message names
+        the allowed ones), or bad scenario or parameters.
     """
     policy = controller_config.setpoint.policy
-    if estimator is None and policy in ("mlp", "uncertainty_aware"):
+    if estimator is None and policy in ESTIMATE_POLICIES:
         raise ValueError(f"policy {policy!r} needs an estimator (EstimatorPipeline), got None")
+    scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    preset = actuator or (scenario.actuator if landing_config is None else None)
     aircraft = aircraft if aircraft is not None else load_aircraft()
-    landing_config = landing_config if landing_config is not None else LandingConfig()
+    if landing_config is None:
+        landing_config = LandingConfig(actuator=resolve_actuator(preset)) if preset else LandingConfig()
+    elif preset:
+        landing_config = replace(landing_config, actuator=actuator_preset(preset))
+    label = preset or actuator_label(landing_config.actuator)
     plant = Plant(scenario, aircraft, landing_config)
     plant.reset(seed)
     controller = Controller(controller_config, aircraft, landing_config.actuator)
@@ -189,4 +208,5 @@ def run_closed_loop(
         limiting=table[:, 4:6].astype(bool),
         pilot_demand=table[:, 6],
         measured_slip=table[:, 7:9],
+        actuator=label,
     )

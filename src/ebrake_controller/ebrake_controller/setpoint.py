@@ -29,6 +29,8 @@ from dataclasses import dataclass
 from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, USABLE_STATUSES, SlipEstimate
 
 POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware")
+ESTIMATE_POLICIES = ("mlp", "uncertainty_aware")
+"""The policies whose set point comes from the estimator (they need its estimates)."""
 STATUS_NAMES = {0: "WARMING_UP", 1: "OK", 2: "DEGRADED", 3: "STALE", 4: "INVALID"}
 TIME_TOLERANCE = 1e-6
 """Sim-time slack, s, in both age checks: before an estimate stamped after the measurement counts as from the

@@ -10,6 +10,7 @@ A scenario file (YAML)::
       - {start: 0.0, surface: dry}             # start: m rolled since touchdown
       - {start: 40.0, surface: snow}
       - {start: 80.0, left: wet, right: dry}   # split-mu: one surface per wheel
+    actuator: fast            # optional: brake actuator preset (ebrake_sim.actuator_presets)
 
 A segment covers [start, next start); wheel 0 is left, 1 is right.
 """
@@ -23,6 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ebrake_sim.actuator_presets import check_preset_name
 from ebrake_sim.friction import ROADS, Burckhardt
 from ebrake_sim.paths import data_dir
 from ebrake_sim.yamlio import read_yaml
@@ -61,12 +63,16 @@ class Scenario:
         Every surface name the segments use, with its friction curve.
     description : str
         Free text.
+    actuator : str or None
+        Brake actuator preset the scenario asks for (a key of ``ACTUATOR_PRESETS``); None: the
+        aircraft file's actuator. A preset named for the run takes precedence.
     """
 
     name: str
     segments: tuple[Segment, ...]
     curves: Mapping[str, Burckhardt] = field(default_factory=lambda: dict(ROADS))
     description: str = ""
+    actuator: str | None = None
 
     def __post_init__(self) -> None:
         owner = f"Scenario {self.name!r}"
@@ -93,6 +99,11 @@ class Scenario:
                     raise ValueError(
                         f"{owner}: segments[{i}] surface must be one of {sorted(self.curves)}, got {name!r}"
                     )
+        if self.actuator is not None:
+            try:
+                check_preset_name(self.actuator)
+            except ValueError as exc:
+                raise ValueError(f"{owner}: actuator: {exc}") from None
 
     @property
     def starts(self) -> tuple[float, ...]:
@@ -147,7 +158,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return parse_scenario(read_yaml(path, "scenario"), str(path))
 
 
-_TOP_KEYS = {"name", "description", "surfaces", "segments"}
+_TOP_KEYS = {"name", "description", "surfaces", "segments", "actuator"}
 _SEGMENT_KEYS = {"start", "surface", "left", "right"}
 _CURVE_KEYS = {"b1", "b2", "b3"}
 
@@ -202,8 +213,11 @@ def parse_scenario(doc: Mapping[str, Any], source: str = "<mapping>") -> Scenari
                 raise ValueError(f"{at} surface must be one of {sorted(curves)}, got {name!r}")
         segments.append(Segment(_number(seg["start"], f"{at}.start"), (str(names[0]), str(names[1]))))
     name = str(doc.get("name", Path(source).stem))
+    actuator = doc.get("actuator")
+    if actuator is not None and not isinstance(actuator, str):
+        raise ValueError(f"{where}: actuator must be a preset name (string), got {actuator!r}")
     try:
-        return Scenario(name, tuple(segments), curves, str(doc.get("description", "")))
+        return Scenario(name, tuple(segments), curves, str(doc.get("description", "")), actuator)
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
 

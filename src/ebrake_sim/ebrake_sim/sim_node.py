@@ -50,12 +50,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosgraph_msgs.msg import Clock
 
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
-from ebrake_sim.actuator import load_actuator
+from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name, resolve_actuator
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.input_guard import DIAGNOSTICS_TOPIC, InputGuard, StepClock, guard_parameters
 from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
 from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
+from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
 from ebrake_sim.wait_set import SubscriptionWaiter
 
@@ -83,6 +84,10 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         description="runway scenario: a shipped name (Table I: Dry, Wet, Snow, DSW, ...) or a scenario YAML path")),
     "aircraft_file": ("", ParameterDescriptor(
         description="aircraft, actuator and sensor parameter YAML; empty: the package's config/p180.yaml")),
+    "actuator": ("", ParameterDescriptor(
+        description="brake actuator preset: " + ", ".join(ACTUATOR_PRESETS)
+        + "; empty: the scenario file's actuator field, else the aircraft file's actuator section",
+        additional_constraints="empty or one of: " + ", ".join(ACTUATOR_PRESETS))),
     "seed": (0, ParameterDescriptor(
         description="seed of the sensor noise, 1",
         integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)])),
@@ -189,8 +194,11 @@ class SimNode(Node):
         self._start_timeout = p["start_timeout"]
         self._min_subscribers = p["min_subscribers"]
         aircraft_file = Path(p["aircraft_file"]) if p["aircraft_file"] else None
+        if p["actuator"]:
+            check_preset_name(p["actuator"])
+        scenario = load_scenario(p["scenario"])
         config = LandingConfig(
-            actuator=load_actuator(aircraft_file),
+            actuator=resolve_actuator(p["actuator"], scenario.actuator, aircraft_file),
             sensors=load_sensors(aircraft_file),
             rate_hz=p["rate_hz"],
             stop_speed=p["stop_speed"],
@@ -198,7 +206,7 @@ class SimNode(Node):
             sensor_noise=p["sensor_noise"],
             touchdown_speed=p["touchdown_speed"] or None,
         )
-        self.plant = Plant(p["scenario"], load_aircraft(aircraft_file), config)
+        self.plant = Plant(scenario, load_aircraft(aircraft_file), config)
         self._max_torque = config.actuator.max_torque
         self.guard = InputGuard(self.get_logger(), "sim: inputs")
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
