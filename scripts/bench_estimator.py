@@ -73,10 +73,11 @@ def main(argv: list[str] | None = None) -> int:
 
     from ebrake_estimator import mc_kernel
     from ebrake_estimator.artifact import DEFAULT_ARTIFACT, load_artifact
-    from ebrake_estimator.baseline import RlsBaseline, baseline_estimate_windows
+    from ebrake_estimator.baseline import baseline_estimate_windows
     from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
     from ebrake_estimator.model import SlipMLP
     from ebrake_estimator.reconstruction import WheelModel, WheelReconstructor
+    from ebrake_estimator.rls import RlsTracker
     from ebrake_estimator.window import SlipWindow
     from ebrake_sim.friction import ROADS
 
@@ -224,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     draws = np.empty(round(active + model.config.hidden * (model.config.layers - 1)) * s // 4, dtype=np.uint64)
     state = mc_kernel.seed_state(args.seed)
 
-    rls = RlsBaseline()
+    rls = RlsTracker()
     pairs = [(float(a), float(b)) for a, b in zip(pool[:, 0], pool[:, 1], strict=True)]
     parts: dict[str, dict[str, float]] = {}
     for name, fn, inputs in (
@@ -242,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         parts[name] = pct(ns)
     ls_rate = throughput(baseline_estimate_windows, batch_windows)
 
-    accuracy = _accuracy(np, ROADS, WheelModel, WheelReconstructor, RlsBaseline, baseline_estimate_windows)
+    accuracy = _accuracy(np, ROADS, WheelModel, WheelReconstructor, RlsTracker, baseline_estimate_windows)
     speedup = naive_stats["p99_us"] / fast_stats["p99_us"]
     report = {
         "weights": weights,

@@ -8,16 +8,13 @@ import numpy as np
 import pytest
 
 from ebrake_estimator.baseline import (
-    RlsBaseline,
-    RlsConfig,
+    BaselinePredictor,
     argmax_on_range,
     baseline_estimate_window,
     baseline_estimate_windows,
     regressor,
 )
 from ebrake_sim.friction import ROADS, Burckhardt
-
-H = 1e-3
 
 
 def _admissible(curve: Burckhardt, fitted, low: float, high: float) -> tuple[float, float]:
@@ -45,14 +42,6 @@ def _window(curve: Burckhardt, slip: np.ndarray) -> np.ndarray:
     return window
 
 
-def _sweep(curve: Burckhardt, rls: RlsBaseline, duration: float, phase: float = 0.0) -> None:
-    """2 Hz slip sweep over [0, 0.5] at 1 kHz, exact friction."""
-    t = np.arange(0.0, duration, H)
-    slip = 0.25 - 0.25 * np.cos(2.0 * math.pi * 2.0 * t + phase)
-    for lam, mu in zip(slip.tolist(), curve.mu(slip).tolist(), strict=True):
-        rls.update(lam, mu)
-
-
 @pytest.mark.parametrize("name", sorted(ROADS))
 def test_window_fit_recovers_optimal_slip_within_its_approximation_bound(name: str) -> None:
     curve = ROADS[name]
@@ -67,53 +56,6 @@ def test_window_fit_recovers_optimal_slip_within_its_approximation_bound(name: s
     theta_dense = np.linalg.lstsq(regressor(dense), curve.mu(dense), rcond=None)[0]
     dense_low, dense_high = _admissible(curve, lambda s: regressor(s) @ theta_dense, 0.0, 0.5)
     assert dense_low <= float(argmax_on_range(theta_dense, 0.0, 0.5, 2001)) <= dense_high
-
-
-@pytest.mark.parametrize("name", sorted(ROADS))
-def test_rls_recovers_optimal_slip_within_its_approximation_bound(name: str) -> None:
-    curve = ROADS[name]
-    rls = RlsBaseline()
-    _sweep(curve, rls, 5.0)
-    low, high = _admissible(curve, rls.curve, 0.0, 0.5)
-    assert low <= rls.optimal_slip() <= high
-
-
-def test_rls_with_forgetting_tracks_a_change_of_surface() -> None:
-    dry, snow = ROADS["dry"], ROADS["snow"]
-    rls = RlsBaseline()
-    _sweep(dry, rls, 5.0)
-    before = rls.optimal_slip()
-    low, high = _admissible(dry, rls.curve, 0.0, 0.5)
-    assert low <= before <= high
-    _sweep(snow, rls, 5.0)
-    after = rls.optimal_slip()
-    low, high = _admissible(snow, rls.curve, 0.0, 0.5)
-    assert low <= after <= high
-    # 5,000 pairs after the change the dry pairs weigh 0.999^5000 = 0.7 %: the tracker has become a fit of
-    # the snow pairs alone, which a fresh estimator fed only those pairs gives.
-    fresh = RlsBaseline()
-    _sweep(snow, fresh, 5.0)
-    assert abs(after - fresh.optimal_slip()) < abs(before - fresh.optimal_slip()) / 20
-    # Without forgetting the dry half keeps half the weight and the estimate stays between the surfaces.
-    stubborn = RlsBaseline(RlsConfig(forgetting=1.0))
-    _sweep(dry, stubborn, 5.0)
-    _sweep(snow, stubborn, 5.0)
-    assert abs(stubborn.optimal_slip() - snow.optimal_slip) > 4 * abs(after - snow.optimal_slip)
-
-
-def test_covariance_ceiling_prevents_windup_under_poor_excitation() -> None:
-    wet = ROADS["wet"]
-    config = RlsConfig()
-    rls = RlsBaseline(config)
-    _sweep(wet, rls, 2.0)
-    for _ in range(20_000):  # slip held at a set point: no excitation for 20 memory lengths
-        rls.update(0.12, float(wet.mu(0.12)))
-        assert float(np.trace(rls.covariance)) <= config.max_covariance_trace * (1 + 1e-12)
-    assert np.all(np.isfinite(rls.theta))
-    np.testing.assert_array_equal(rls.covariance, rls.covariance.T)
-    _sweep(wet, rls, 2.0)
-    low, high = _admissible(wet, rls.curve, 0.0, 0.5)
-    assert low <= rls.optimal_slip() <= high
 
 
 def test_argmax_is_restricted_to_the_range_and_refined_between_grid_points() -> None:
@@ -138,15 +80,15 @@ def test_batch_matches_single_windows_and_flags_nonfinite() -> None:
     batch = baseline_estimate_windows(windows)
     assert [baseline_estimate_window(w) for w in windows[:3]] == batch[:3].tolist()
     assert math.isnan(batch[3])
-    rls = RlsBaseline()
-    assert math.isnan(rls.optimal_slip())
-    assert not rls.update(math.nan, 0.5) and rls.count == 0
 
 
-def test_config_validation_names_the_field() -> None:
-    with pytest.raises(ValueError, match="RlsConfig.forgetting"):
-        RlsConfig(forgetting=0.0)
-    with pytest.raises(ValueError, match="RlsConfig.initial_covariance"):
-        RlsConfig(initial_covariance=-1.0)
+def test_predictor_gives_the_window_fit_with_zero_sigma() -> None:
+    window = _window(ROADS["wet"], np.linspace(0.0, 0.5, 15))
+    est = BaselinePredictor().predict(window)
+    assert est.mean == baseline_estimate_window(window) and est.sigma == 0.0
+    assert est.window_slip == pytest.approx(0.25)
+
+
+def test_shape_is_checked() -> None:
     with pytest.raises(ValueError, match="shape"):
         baseline_estimate_windows(np.zeros((2, 7)))

@@ -9,18 +9,14 @@ extrapolation (fitted on [0, 0.3] the dry curve's fit rises again towards
 lambda = 1), and inside it the fitted curve can only peak where the true
 curve is within twice the fit error of its peak.
 
-Two forms on the same regressor:
-
-- :class:`RlsBaseline`, streaming recursive least squares with forgetting
-  (0.999 per pair, the authors' benchmark), one per wheel;
-- :func:`baseline_estimate_window` / :func:`baseline_estimate_windows`, a
-  batch least-squares fit on each window the MLP sees, for side-by-side
-  figures.
+Here: :func:`baseline_estimate_window` / :func:`baseline_estimate_windows`, a
+batch least-squares fit on each window the MLP sees, for side-by-side figures.
+The recursive least squares with forgetting on the same regressor (the
+authors' benchmark) is ``ebrake_estimator.rls``.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,124 +118,6 @@ def baseline_estimate_window(window: ArrayLike, grid_points: int = 201) -> float
 
 
 @dataclass(frozen=True)
-class RlsConfig:
-    """Recursive least squares settings.
-
-    Parameters
-    ----------
-    forgetting : float
-        Forgetting factor per pair, in (0, 1] (0.999: memory of about 1,000
-        pairs, 1 s at 1 kHz).
-    initial_covariance : float
-        Initial parameter covariance P0 = value x I, > 0: large means the first
-        pairs move the parameters freely.
-    max_covariance_trace : float
-        Ceiling on trace(P), > 0: with forgetting and poor excitation (slip held
-        at a set point) P grows as forgetting^-k in the unexcited directions and
-        the next excursion would throw the parameters off; P is scaled back
-        when its trace exceeds this. The default is the initial trace at the
-        default P0.
-    grid_points : int
-        Grid size of the argmax, >= 3.
-    """
-
-    forgetting: float = 0.999
-    initial_covariance: float = 1e4
-    max_covariance_trace: float = 5e4
-    grid_points: int = 201
-
-    def __post_init__(self) -> None:
-        if not 0.0 < self.forgetting <= 1.0:
-            raise ValueError(f"RlsConfig.forgetting must be in (0, 1], got {self.forgetting!r}")
-        for name in ("initial_covariance", "max_covariance_trace"):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value <= 0.0:
-                raise ValueError(f"RlsConfig.{name} must be a finite number > 0, got {value!r}")
-        if self.grid_points < 3:
-            raise ValueError(f"RlsConfig.grid_points must be >= 3, got {self.grid_points}")
-
-
-class RlsBaseline:
-    """Streaming RLS fit of the regressor curve for one wheel, and its lambda*.
-
-    The argmax runs over the slip range of the recent pairs: an envelope
-    that jumps to a new extreme at once and shrinks towards the current slip
-    by the forgetting factor per pair, the weight RLS gives old pairs.
-
-    Parameters
-    ----------
-    config : RlsConfig
-        Forgetting, initial covariance, covariance ceiling, grid.
-    """
-
-    def __init__(self, config: RlsConfig = RlsConfig()) -> None:
-        self._config = config
-        self.reset()
-
-    @property
-    def config(self) -> RlsConfig:
-        """Settings in use."""
-        return self._config
-
-    @property
-    def theta(self) -> np.ndarray:
-        """Curve parameters (5,), a copy."""
-        return self._theta.copy()
-
-    @property
-    def covariance(self) -> np.ndarray:
-        """Parameter covariance P (5, 5), a copy."""
-        return self._p.copy()
-
-    @property
-    def count(self) -> int:
-        """Pairs taken since the last reset."""
-        return self._count
-
-    def reset(self) -> None:
-        """Forget all pairs: theta = 0, P = P0."""
-        self._theta = np.zeros(N_PARAMS)
-        self._p = self._config.initial_covariance * np.eye(N_PARAMS)
-        self._phi = np.ones(N_PARAMS)
-        self._count = 0
-        self._low = math.inf
-        self._high = -math.inf
-
-    def update(self, slip: float, mu: float) -> bool:
-        """Take one (slip, friction) pair, dimensionless; return False (and ignore it) if it is not finite."""
-        if not (math.isfinite(slip) and math.isfinite(mu)):
-            return False
-        f = self._config.forgetting
-        phi = self._phi
-        phi[1] = slip
-        for i, rate in enumerate(EXPONENTS, start=2):
-            phi[i] = math.exp(-rate * slip)
-        p_phi = self._p @ phi
-        denom = f + float(phi @ p_phi)
-        self._theta += p_phi * ((mu - float(phi @ self._theta)) / denom)
-        # P p_phi p_phi^T / denom is symmetric to the last bit (a_i a_j = a_j a_i), so P stays symmetric.
-        p = self._p
-        p -= np.multiply.outer(p_phi, p_phi) * (1.0 / denom)
-        trace = float(p.trace())
-        # With forgetting and poor excitation P grows as 1/f^k; the ceiling stops that windup.
-        p *= min(1.0 / f, self._config.max_covariance_trace / trace)
-        self._high = slip + f * max(self._high - slip, 0.0)
-        self._low = slip - f * max(slip - self._low, 0.0)
-        self._count += 1
-        return True
-
-    def curve(self, slip: ArrayLike) -> np.ndarray:
-        """Fitted friction theta . phi(slip), dimensionless."""
-        return regressor(slip) @ self._theta
-
-    def optimal_slip(self) -> float:
-        """lambda* of the current fit over the recent slip range; NaN before the first pair."""
-        if self._count == 0:
-            return math.nan
-        return float(argmax_on_range(self._theta, self._low, self._high, self._config.grid_points))
-
-
-@dataclass(frozen=True)
 class BaselinePredictorConfig:
     """What the estimator pipeline reads of a predictor's configuration.
 
@@ -277,4 +155,7 @@ class BaselinePredictor:
 
     def predict(self, window: ArrayLike) -> McEstimate:
         """Least-squares lambda* of ``window``, with sigma = 0."""
-        return McEstimate(mean=baseline_estimate_window(window), sigma=0.0, mc_variance=0.0)
+        w = np.asarray(window, dtype=float)
+        return McEstimate(
+            mean=baseline_estimate_window(w), sigma=0.0, mc_variance=0.0, window_slip=float(np.mean(w[0::2]))
+        )

@@ -37,9 +37,8 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_estimator.artifact import ArtifactError
-from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.estimate import SlipEstimate
-from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor
+from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.input_guard import (
@@ -57,7 +56,10 @@ from ebrake_sim.input_guard import (
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.wait_set import SubscriptionWaiter
 
-KINDS = ("mlp", "baseline")
+NOTES = {
+    "baseline": "(window least squares, no uncertainty: sigma = 0)",
+    "rls": "(streaming RLS, sigma from its covariance: see ebrake_estimator.rls)",
+}
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ESTIMATE_QOS = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -97,7 +99,14 @@ class EstimatorNode(Node):
         super().__init__("estimator")
         defaults = EstimatorSettings()
         p = self.declare_parameter
-        kind = p("kind", "mlp", ParameterDescriptor(description=f"estimator: one of {KINDS}")).value
+        kind = p(
+            "kind",
+            "mlp",
+            ParameterDescriptor(
+                description=f"estimator: one of {KINDS}",
+                additional_constraints=f"one of {', '.join(KINDS)}",
+            ),
+        ).value
         model_path = p(
             "model_path", "", ParameterDescriptor(description="trained artifact (.pt); empty: the package's model")
         ).value
@@ -127,12 +136,9 @@ class EstimatorNode(Node):
         settings = EstimatorSettings(
             decimation=decimation, window=window, samples=samples, degraded_threshold=degraded, stale_time=stale
         )
-        if kind == "mlp":
-            share = Path(get_package_share_directory("ebrake_estimator"))
-            path = Path(model_path) if model_path else share / "models" / "slip_mlp.pt"
-            predictor = load_predictor(path, samples=samples, window=window)
-        else:
-            predictor = BaselinePredictor(window=window, samples=samples)
+        share = Path(get_package_share_directory("ebrake_estimator"))
+        path = Path(model_path) if model_path else share / "models" / "slip_mlp.pt"
+        predictor = make_predictor(kind, path, samples=samples, window=window)
         self.pipeline = EstimatorPipeline(predictor, load_aircraft(aircraft_file or None), settings)
         # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.
         predictor.predict(np.full(2 * window, 0.05))
@@ -159,7 +165,7 @@ class EstimatorNode(Node):
         self._waiter = SubscriptionWaiter(self, subs)
         self.get_logger().info(
             f"estimator {kind}: S={samples}, n={window}, every {decimation} steps, model "
-            f"{path if kind == 'mlp' else '(baseline, no uncertainty: sigma = 0)'}"
+            f"{path if kind == 'mlp' else NOTES[kind]}"
         )
 
     def _accept(self, topic: str, msg) -> tuple[list | None, bool]:

@@ -11,6 +11,10 @@ which is what makes the run a function of the seed):
 - INVALID when the MC-dropout mean is not a finite slip in (0, 1),
 - DEGRADED when sigma / mean exceeds ``degraded_threshold``, else OK.
 
+With an :class:`~ebrake_estimator.rls.RlsPredictor` (kind ``rls``) each wheel's valid pairs also
+stream into that wheel's RLS tracker, and the estimate on a tick is the tracker's: the same
+statuses, and DEGRADED also when the tracker says its peak is at the end of the covered slip range.
+
 The estimate carries ``step`` = k (the tick, so a lockstep consumer can wait for it)
 and ``time`` = the time of the newest pair in the window. The ROS estimator node must
 run this same sequence for the graph to match the in-process loop.
@@ -23,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, load_artifact
+from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.estimate import (
     STATUS_DEGRADED,
     STATUS_INVALID,
@@ -33,10 +38,13 @@ from ebrake_estimator.estimate import (
 )
 from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
 from ebrake_estimator.reconstruction import ReconstructionConfig, WheelDynamics, WheelReconstructor
+from ebrake_estimator.rls import RlsPredictor
 from ebrake_estimator.window import SlipWindow
 from ebrake_sim.sensors import Measurement
 
 WHEELS = 2
+KINDS = ("mlp", "baseline", "rls")
+"""Estimator kinds: the MC-dropout MLP, the window least-squares baseline (sigma 0), streaming RLS."""
 
 
 @dataclass(frozen=True)
@@ -102,13 +110,34 @@ def load_predictor(path: str | Path = DEFAULT_ARTIFACT, samples: int = 500, wind
     return McDropoutPredictor(artifact.model, config)
 
 
+def make_predictor(
+    kind: str, path: str | Path = DEFAULT_ARTIFACT, samples: int = 500, window: int = 15
+) -> McDropoutPredictor | BaselinePredictor | RlsPredictor:
+    """The predictor of estimator ``kind`` (one of ``KINDS``); ``path`` is read for ``mlp`` only.
+
+    Raises
+    ------
+    ValueError
+        Unknown kind (the message lists ``KINDS``).
+    ebrake_estimator.artifact.ArtifactError
+        ``mlp`` with a missing, unreadable or incompatible artifact.
+    """
+    if kind == "mlp":
+        return load_predictor(path, samples=samples, window=window)
+    if kind == "baseline":
+        return BaselinePredictor(window=window, samples=samples)
+    if kind == "rls":
+        return RlsPredictor(window=window, samples=samples)
+    raise ValueError(f"estimator kind must be one of {KINDS}, got {kind!r}")
+
+
 class EstimatorPipeline:
     """Both wheels' reconstruction, windows and MC-dropout estimates.
 
     Parameters
     ----------
-    predictor : McDropoutPredictor
-        The trained model's MC-dropout predictor (shared by the wheels).
+    predictor : McDropoutPredictor, BaselinePredictor or RlsPredictor
+        The trained model's MC-dropout predictor (shared by the wheels), or a baseline.
     wheel : WheelDynamics
         Wheel radius, inertia and load model for the reconstruction (an AircraftParams).
     settings : EstimatorSettings, optional
@@ -119,7 +148,7 @@ class EstimatorPipeline:
 
     def __init__(
         self,
-        predictor: McDropoutPredictor,
+        predictor: McDropoutPredictor | RlsPredictor,
         wheel: WheelDynamics,
         settings: EstimatorSettings | None = None,
         reconstruction: ReconstructionConfig | None = None,
@@ -143,6 +172,7 @@ class EstimatorPipeline:
         self._reconstructors = [WheelReconstructor(self._wheel, self._reconstruction) for _ in range(WHEELS)]
         self._windows = [SlipWindow(self.settings.window) for _ in range(WHEELS)]
         self._newest = [-math.inf] * WHEELS
+        self._trackers = self.predictor.trackers(WHEELS) if isinstance(self.predictor, RlsPredictor) else None
 
     def update(self, measurement: Measurement) -> list[SlipEstimate]:
         """Take the measurement of one step; return the two wheels' estimates on a tick, else an empty list."""
@@ -151,6 +181,8 @@ class EstimatorPipeline:
             pair = self._reconstructors[i].update(m.speed, m.wheel_rates[i], m.torques[i], m.time)
             if self._windows[i].push(pair):
                 self._newest[i] = m.time
+                if self._trackers is not None:
+                    self._trackers[i].update(*pair)
         if m.step % self.settings.decimation:
             return []
         return [self._estimate(i, m) for i in range(WHEELS)]
@@ -175,10 +207,14 @@ class EstimatorPipeline:
             return SlipEstimate(m.step, stamp, i, math.nan, math.nan, math.nan, STATUS_STALE)
         if not window.full:
             return SlipEstimate(m.step, stamp, i, math.nan, math.nan, math.nan, STATUS_WARMING_UP)
-        est = self.predictor.predict(window.array())
-        mean, sigma = est.mean, est.sigma
+        if self._trackers is None:
+            est = self.predictor.predict(window.array())
+            mean, sigma, degraded = est.mean, est.sigma, False
+        else:
+            fit = self._trackers[i].estimate()
+            mean, sigma, degraded = fit.optimal_slip, fit.sigma, fit.status == STATUS_DEGRADED
         if not (math.isfinite(mean) and math.isfinite(sigma) and 0.0 < mean < 1.0):
             return SlipEstimate(m.step, stamp, i, mean, sigma, math.nan, STATUS_INVALID)
         nu = sigma / mean
-        status = STATUS_DEGRADED if nu > s.degraded_threshold else STATUS_OK
+        status = STATUS_DEGRADED if degraded or nu > s.degraded_threshold else STATUS_OK
         return SlipEstimate(m.step, stamp, i, mean, sigma, nu, status)
