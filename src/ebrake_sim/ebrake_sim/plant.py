@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 from ebrake_sim.actuator import ActuatorParams, lag_response, load_actuator
 from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.checks import check_int, check_number
+from ebrake_sim.friction import Burckhardt
+from ebrake_sim.plant_rhs import forces, integrate
 from ebrake_sim.runway import Scenario, load_scenario
 from ebrake_sim.sensors import Measurement, SensorParams, Sensors, load_sensors, new_measurement
 
@@ -197,6 +199,12 @@ class Plant:
         Default: ``config/p180.yaml``.
     config : LandingConfig, optional
         Default: ``LandingConfig()``.
+    fast_path : bool
+        True: a segment with Burckhardt curves under both wheels is integrated by the inline
+        Burckhardt arithmetic of :meth:`step`, every other segment by ``plant_rhs.integrate``
+        (the right-hand side written once, for any ``FrictionLaw``). False: every segment by
+        ``plant_rhs.integrate``; the result is the same bit for bit (the test that guards the fast
+        path runs both).
 
     Raises
     ------
@@ -210,16 +218,21 @@ class Plant:
         # configuration
         "scenario", "aircraft", "config", "touchdown_speed", "dt", "seed",
         "_max_steps", "_stop_speed", "_max_substeps", "_stiffness_gain", "_step_constants",
-        "_segments", "_starts", "_optimum", "_segment_curves", "_segment_slopes",
+        "_segments", "_starts", "_optimum", "_segment_curves", "_segment_slopes", "_segment_laws",
         "_substep_cache", "_one_substep", "_sensors", "_sensor_measure", "_track_angles",
         # state of the current step
         "substeps_taken", "_k", "_t", "_state", "_angle", "_command", "_reason",
-        "_stop_distance", "_stop_time", "_segment", "_next_start", "_curves", "_slopes",
+        "_stop_distance", "_stop_time", "_segment", "_next_start", "_curves", "_slopes", "_laws",
         "_row", "_n_sub", "_measurement", "_symmetric", "_next_noise",
     )  # fmt: skip
 
     def __init__(
-        self, scenario: Scenario | str, aircraft: AircraftParams | None = None, config: LandingConfig | None = None
+        self,
+        scenario: Scenario | str,
+        aircraft: AircraftParams | None = None,
+        config: LandingConfig | None = None,
+        *,
+        fast_path: bool = True,
     ) -> None:
         self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
         self.aircraft = aircraft if aircraft is not None else load_aircraft()
@@ -242,10 +255,22 @@ class Plant:
         self._starts = self.scenario.starts
         curves = [tuple(self.scenario.curves[name] for name in seg.surfaces) for seg in self._segments]
         self._optimum = [(tuple(c.optimal_slip for c in pair), tuple(c.peak_friction for c in pair)) for pair in curves]
-        # Per segment: (b1, -b2, b3) of the left and the right curve, one tuple to unpack per step instead
-        # of 6 attributes, and (b1 b2, b3) of each for the slope dmu/dlambda = b1 b2 exp(-b2 lambda) - b3.
-        self._segment_curves = [(l.b1, -l.b2, l.b3, r.b1, -r.b2, r.b3) for l, r in curves]  # noqa: E741
-        self._segment_slopes = [(l.b1 * l.b2, l.b3, r.b1 * r.b2, r.b3) for l, r in curves]  # noqa: E741
+        # Per Burckhardt segment (fast path): (b1, -b2, b3) of the left and the right curve, one tuple to
+        # unpack per step instead of 6 attributes, and (b1 b2, b3) of each for the slope
+        # dmu/dlambda = b1 b2 exp(-b2 lambda) - b3. Per other segment: the laws' scalar (mu, |slope|).
+        fast = [fast_path and isinstance(l, Burckhardt) and isinstance(r, Burckhardt) for l, r in curves]  # noqa: E741
+        self._segment_curves = [
+            (l.b1, -l.b2, l.b3, r.b1, -r.b2, r.b3) if f else None
+            for (l, r), f in zip(curves, fast, strict=True)  # noqa: E741
+        ]
+        self._segment_slopes = [
+            (l.b1 * l.b2, l.b3, r.b1 * r.b2, r.b3) if f else None
+            for (l, r), f in zip(curves, fast, strict=True)  # noqa: E741
+        ]
+        self._segment_laws = [
+            None if f else (*l.scalar_functions(), *r.scalar_functions())
+            for (l, r), f in zip(curves, fast, strict=True)  # noqa: E741
+        ]
         a, act = self.aircraft, self.config.actuator
         # The constants of a step, one tuple to unpack. The actuator: T_max, tau, R and the band
         # -R tau <= c - T <= R tau in which it is a plain lag. Eqs. (1)-(3): r, Q_g M g and Q_g K_P
@@ -356,8 +381,9 @@ class Plant:
         self._segment = index
         self._next_start = self._starts[index + 1] if index + 1 < len(self._starts) else math.inf
         self._curves = curves = self._segment_curves[index]
-        self._symmetric = curves[:3] == curves[3:]  # the same curve under both wheels
+        self._symmetric = curves is not None and curves[:3] == curves[3:]  # the same curve under both wheels
         self._slopes = self._segment_slopes[index]
+        self._laws = self._segment_laws[index]
 
     def _evaluate(self, command: tuple[float, float]) -> None:
         """Tire forces, slip, friction and load at the current state, the row, and the next sub-step count.
@@ -367,8 +393,17 @@ class Plant:
         ``command`` is the one that led to this step (see :meth:`record`).
         """
         _, _, _, _, _, r, load_static, load_lift, _ = self._step_constants
-        l1, nl2, l3, q1, nq2, q3 = self._curves
         x, v, wl, wr, tl, tr, _, _, _ = self._state
+        m = self._measurement
+        measured = _NO_MEASUREMENT if m is None else (m.speed, *m.wheel_rates, *m.torques)
+        laws = self._laws
+        if laws is not None:
+            fl, fr, vv, fz, sl, sr, ml, mr = forces(v, wl, wr, r, load_static, load_lift, laws[0], laws[2])
+            self._state = (x, v, wl, wr, tl, tr, fl, fr, vv)
+            self._row = (*command, self._t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment, *measured)
+            self._n_sub = self._stiff_count(laws[1](sl), laws[3](sr), fz, v)
+            return
+        l1, nl2, l3, q1, nq2, q3 = self._curves
         vv = v * v
         fz = load_static - load_lift * vv
         if fz < 0.0:
@@ -389,20 +424,16 @@ class Plant:
             er = math.exp(-(nq2 * sr))
             mr = q1 * (er - 1.0) - q3 * sr
         self._state = (x, v, wl, wr, tl, tr, ml * fz, mr * fz, vv)
-        m = self._measurement
-        measured = _NO_MEASUREMENT if m is None else (m.speed, *m.wheel_rates, *m.torques)
         self._row = (*command, self._t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment, *measured)
-        self._n_sub = self._substep_count(el, er, fz, v)
-
-    def _substep_count(self, el: float, er: float, fz: float, v: float) -> int:
-        """Sub-steps of the next step from exp(-b2 |lambda|) of each wheel, the load and the speed."""
         b12l, b3l, b12r, b3r = self._slopes
         slope_l = b12l * el - b3l
         slope_r = b12r * er - b3r
-        if slope_l < 0.0:
-            slope_l = -slope_l
-        if slope_r < 0.0:
-            slope_r = -slope_r
+        self._n_sub = self._stiff_count(
+            -slope_l if slope_l < 0.0 else slope_l, -slope_r if slope_r < 0.0 else slope_r, fz, v
+        )
+
+    def _stiff_count(self, slope_l: float, slope_r: float, fz: float, v: float) -> int:
+        """Sub-steps of the next step from |d mu / d lambda| of each wheel, the load and the speed."""
         stiff = self._stiffness_gain * fz * (slope_l if slope_l >= slope_r else slope_r) / v
         # ceil(stiff) <= 1 exactly when stiff <= 1: the usual case skips the ceil.
         if stiff <= 1.0:
@@ -548,13 +579,13 @@ class Plant:
         #   drive the wheel backwards); the retarding force p = F_x,L + F_x,R + K_D v^2 = -M dv/dt.
         # 1/J and -1/M are folded into the step sizes (hj = h/J, hm = -h/M, ...), which saves ten
         # multiplications per sub-step and changes the result by floating-point reassociation only.
-        l1, nl2, l3, q1, nq2, q3 = self._curves
         exp = math.exp
         track_angles = self._track_angles
         # The state, and the tire forces and v^2 there, evaluated at the end of the last step.
         x, v, wl, wr, tl, tr, fl, fr, vv = self._state
         x_old, v_old = x, v
         al_, ar_ = self._angle
+        laws = self._laws
         remaining = n  # a countdown: cheaper than creating a range per step for the usual n = 1
         # A symmetric step: both wheels in the same state, on the same surface, under the same
         # command, go through the same arithmetic, so their results are equal bit for bit and one
@@ -562,7 +593,12 @@ class Plant:
         # runway under a law that commands both wheels alike (truth runs of a symmetric law, open
         # loop) stays symmetric throughout. The loop is the two-wheel loop below with the right
         # wheel's lines left out (test_symmetric_step_equals_the_two_wheel_step holds them equal).
-        if wl == wr and tl == tr and cl == cr and al_ == ar_ and self._symmetric:
+        if laws is not None:
+            x, v, wl, wr, tl, tr, fl, fr, vv, fz, sl, sr, ml, mr, al_, ar_ = integrate(
+                self._state, self._angle, (cl, cr), n, sub, self._step_constants, (laws[0], laws[2]), track_angles
+            )
+        elif wl == wr and tl == tr and cl == cr and al_ == ar_ and self._symmetric:
+            l1, nl2, l3 = self._curves[:3]
             try:
                 while remaining:
                     remaining -= 1
@@ -642,6 +678,7 @@ class Plant:
             except (ZeroDivisionError, OverflowError):
                 v = math.nan  # diverged: fails the test below
         else:
+            l1, nl2, l3, q1, nq2, q3 = self._curves
             try:
                 while remaining:
                     remaining -= 1
@@ -817,14 +854,17 @@ class Plant:
         if x < self._next_start:
             self._row = (left, right, t, x, v, wl, wr, sl, sr, ml, mr, fz, tl, tr, self._segment,
                          m_v, m_wl, m_wr, m_tl, m_tr)  # fmt: skip
-            # _substep_count, inline.
-            b12l, b3l, b12r, b3r = self._slopes
-            slope_l = b12l * el - b3l
-            slope_r = b12r * er - b3r
-            if slope_l < 0.0:
-                slope_l = -slope_l
-            if slope_r < 0.0:
-                slope_r = -slope_r
+            # _stiff_count, inline.
+            if laws is None:
+                b12l, b3l, b12r, b3r = self._slopes
+                slope_l = b12l * el - b3l
+                slope_r = b12r * er - b3r
+                if slope_l < 0.0:
+                    slope_l = -slope_l
+                if slope_r < 0.0:
+                    slope_r = -slope_r
+            else:
+                slope_l, slope_r = laws[1](sl), laws[3](sr)
             stiff = self._stiffness_gain * fz * (slope_l if slope_l >= slope_r else slope_r) / v
             if stiff <= 1.0:
                 self._n_sub = 1

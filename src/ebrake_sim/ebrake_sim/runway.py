@@ -25,7 +25,8 @@ from pathlib import Path
 from typing import Any
 
 from ebrake_sim.actuator_presets import check_preset_name
-from ebrake_sim.friction import ROADS, Burckhardt
+from ebrake_sim.friction import ROADS, TABLE_ROADS, Burckhardt
+from ebrake_sim.friction_law import FrictionLaw
 from ebrake_sim.paths import data_dir
 from ebrake_sim.yamlio import read_yaml
 
@@ -59,7 +60,7 @@ class Scenario:
         Scenario name (Table I names for the shipped ones: ``Dry``, ``DSW``, ...).
     segments : tuple of Segment
         In increasing ``start`` order, the first at 0 m.
-    curves : Mapping of str to Burckhardt
+    curves : Mapping of str to FrictionLaw
         Every surface name the segments use, with its friction curve.
     description : str
         Free text.
@@ -70,7 +71,7 @@ class Scenario:
 
     name: str
     segments: tuple[Segment, ...]
-    curves: Mapping[str, Burckhardt] = field(default_factory=lambda: dict(ROADS))
+    curves: Mapping[str, FrictionLaw] = field(default_factory=lambda: {**TABLE_ROADS, **ROADS})
     description: str = ""
     actuator: str | None = None
 
@@ -114,7 +115,7 @@ class Scenario:
         """Index of the segment under ``position`` (m rolled; before 0 counts as the first)."""
         return max(bisect.bisect_right(self.starts, position) - 1, 0)
 
-    def surface_at(self, position: float, wheel: int) -> tuple[str, Burckhardt]:
+    def surface_at(self, position: float, wheel: int) -> tuple[str, FrictionLaw]:
         """Surface name and friction curve under ``wheel`` (0 left, 1 right) at ``position`` (m)."""
         if wheel not in (0, 1):
             raise ValueError(f"wheel must be 0 (left) or 1 (right), got {wheel!r}")
