@@ -3,6 +3,8 @@
 
     .venv/bin/python scripts/campaign.py --out out/campaign            # all policies, seed 0
     .venv/bin/python scripts/campaign.py --seeds 0 1 2 --workers 2     # more noise seeds
+    .venv/bin/python scripts/campaign.py --scenarios off_family --out out/campaign_off   # off-family runways
+    .venv/bin/python scripts/campaign.py --scenarios table_i off_family my_runway.yaml  # both, and a file
 
 Policies: ``mlp`` (the paper), ``oracle`` (true lambda*, evaluation only),
 ``uncertainty_aware``, and ``fixed`` at each ``--fixed`` set point (to find the best
@@ -50,6 +52,7 @@ from ebrake_estimator.artifact import DEFAULT_ARTIFACT, ArtifactError  # noqa: E
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
 from ebrake_sim.aircraft import load_aircraft  # noqa: E402
+from ebrake_sim.runway import OFF_FAMILY, load_scenario  # noqa: E402
 from ebrake_tools.report import strict_json  # noqa: E402
 
 TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
@@ -281,7 +284,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fixed", type=float, nargs="+", default=[0.06, 0.08, 0.10, 0.12, 0.14, 0.17],
                         help="set points of the fixed policy")  # fmt: skip
     parser.add_argument("--policies", nargs="+", default=["mlp", "oracle", "fixed", "uncertainty_aware"])
-    parser.add_argument("--scenarios", nargs="+", default=list(TABLE_I), help="subset of Table I")
+    parser.add_argument(
+        "--scenarios",
+        nargs="+",
+        default=list(TABLE_I),
+        help="scenario names (Table I and the shipped files), scenario .yaml paths, or the groups table_i and"
+        f" off_family ({', '.join(OFF_FAMILY)}); default: Table I",
+    )
     parser.add_argument(
         "--actuator",
         nargs="+",
@@ -297,6 +306,13 @@ def main(argv: list[str] | None = None) -> int:
             check_preset_name(name)
     except ValueError as exc:
         parser.error(f"--actuator: {exc}")
+    groups = {"table_i": list(TABLE_I), "off_family": list(OFF_FAMILY)}
+    args.scenarios = [name for item in args.scenarios for name in groups.get(item.lower(), [item])]
+    for name in args.scenarios:  # refused here, in a second, not in a worker after the model has loaded
+        try:
+            load_scenario(name)
+        except (ValueError, FileNotFoundError) as exc:
+            parser.error(f"--scenarios: {exc}")
     workers = max(1, min(args.workers, 2))
     settings = EstimatorSettings(decimation=args.decimation, samples=args.samples)
     notes = []

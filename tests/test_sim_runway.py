@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.friction import ROADS
 from ebrake_sim.plant import LandingConfig
-from ebrake_sim.runway import Scenario, Segment, list_scenarios, load_scenario
+from ebrake_sim.runway import OFF_FAMILY, Scenario, Segment, list_scenarios, load_scenario
+from ebrake_sim.yamlio import MAX_YAML_BYTES
 
 TABLE_I = ["Snow", "Wet", "Dry", "SDS", "SWS", "SWD", "DW", "WSW", "WDW", "WDS", "WD", "DSD", "DWD", "DSW", "SD"]
 LETTER = {"S": "snow", "W": "wet", "D": "dry"}
@@ -70,7 +73,7 @@ def test_user_file_with_split_mu_and_a_custom_surface(tmp_path):
     ("text", "message"),
     [
         ("segments: [{start: 0, surface: dry}, {start: 10, surface: gravel}]",
-         r"segments\[1\] surface must be one of \['dry', 'snow', 'wet'\], got 'gravel'"),
+         r"segments\[1\] surface must be one of \[.*'cobblestone_wet', .*'dry', .*'mf_dry', .*\], got 'gravel'"),
         ("segments: [{start: 5, surface: dry}]", r"segments\[0\].start must be 0 m"),
         ("segments: [{start: 0, surface: dry}, {start: 0, surface: wet}]",
          r"segments\[1\].start must be > segments\[0\].start"),
@@ -82,11 +85,22 @@ def test_user_file_with_split_mu_and_a_custom_surface(tmp_path):
         ("segment: [{start: 0, surface: dry}]", r"unknown key\(s\) \['segment'\]"),
         ("surfaces: {ice: {b1: 0.05, b2: -3, b3: 0}}\nsegments: [{start: 0, surface: ice}]",
          "surfaces.ice: Burckhardt.b2 must be a finite number > 0"),
+        ("surfaces: {neg: {b1: 0.5, b2: 2.0, b3: 1.5}}\nsegments: [{start: 0, surface: neg}]",
+         r"surfaces.neg: Burckhardt.b3 must be < b1 b2 = 1.0 \(else the friction is negative"),
+        ("surfaces: {g: {law: pacejka, stiffness: 10, shape: 0.8, peak: 1, curvature: 0}}\n"
+         "segments: [{start: 0, surface: g}]", r"surfaces.g: Pacejka.shape must be a finite number > 1, got 0.8"),
+        ("surfaces: {k: {law: kiencke, slope: 20, c1: 50}}\nsegments: [{start: 0, surface: k}]",
+         r"surfaces.k: a kiencke surface takes exactly the keys slope, c1, c2 \(and law\), got c1, slope"),
+        ("surfaces: {k: {law: lugre, a: 1}}\nsegments: [{start: 0, surface: k}]",
+         r"surfaces.k.law must be one of \['burckhardt', 'kiencke', 'pacejka'\], got 'lugre'"),
+        ("surfaces: {k: {law: kiencke, slope: 20, c1: yes, c2: 1}}\nsegments: [{start: 0, surface: k}]",
+         r"surfaces.k.c1 must be a number, got True"),
         ("segments: [{start: 0, surface: dry}", "is not valid YAML"),
         ("- just a list", "must hold a mapping at the top level"),
     ],
     ids=["unknown-surface", "first-not-zero", "not-increasing", "nan-start", "both-forms", "no-start", "text-start",
-         "empty", "unknown-key", "bad-curve", "malformed-yaml", "not-a-mapping"],
+         "empty", "unknown-key", "bad-curve", "negative-friction", "pacejka-shape", "kiencke-keys", "unknown-law",
+         "bool-parameter", "malformed-yaml", "not-a-mapping"],
 )  # fmt: skip
 def test_malformed_scenario_files_name_the_field(tmp_path, text, message):
     path = tmp_path / "bad.yaml"
@@ -104,3 +118,50 @@ def test_unknown_scenario_name_lists_the_known_ones():
         Scenario("empty", ())
     with pytest.raises(ValueError, match="surface must be one of"):
         Scenario("x", (Segment(0.0, ("dry", "tarmac")),))
+
+
+BOMB = """a: &a [x, x, x, x, x, x, x, x, x]
+b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]
+c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b]
+d: &d [*c, *c, *c, *c, *c, *c, *c, *c, *c]
+e: &e [*d, *d, *d, *d, *d, *d, *d, *d, *d]
+f: &f [*e, *e, *e, *e, *e, *e, *e, *e, *e]
+g: &g [*f, *f, *f, *f, *f, *f, *f, *f, *f]
+h: &h [*g, *g, *g, *g, *g, *g, *g, *g, *g]
+i: &i [*h, *h, *h, *h, *h, *h, *h, *h, *h]
+surfaces: *i
+segments: [{start: 0, surface: dry}]
+"""
+
+
+def test_an_alias_bomb_is_refused_at_once(tmp_path):
+    path = tmp_path / "bomb.yaml"
+    path.write_text(BOMB)
+    assert len(BOMB) < 600  # 9^9 = 387 million strings if expanded
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"is not valid YAML: aliases are not allowed \(found \*a\)"):
+        load_scenario(path)
+    assert time.perf_counter() - start < 1.0
+
+
+def test_an_oversized_file_is_refused_before_parsing(tmp_path):
+    path = tmp_path / "big.yaml"
+    path.write_text("segments: [{start: 0, surface: dry}]\n" + "# padding\n" * (MAX_YAML_BYTES // 10 + 1))
+    with pytest.raises(ValueError, match=rf"must be at most {MAX_YAML_BYTES} bytes, got \d+"):
+        load_scenario(path)
+
+
+@pytest.mark.parametrize("name", OFF_FAMILY)
+def test_off_family_scenarios_load_with_their_laws(name):
+    scenario = load_scenario(name)
+    assert scenario.name == name
+    used = {s for seg in scenario.segments for s in seg.surfaces}
+    laws = {type(scenario.curves[s]).__name__ for s in used}
+    assert used - set(ROADS), "an off-family runway uses surfaces beyond the paper's three"
+    for surface in used:
+        curve = scenario.curves[surface]
+        assert 0.0 < curve.optimal_slip <= 1.0 and curve.peak_friction > 0.0
+    if name == "OffTable":
+        assert {"cobblestone_wet", "concrete_dry", "ice"} <= used and laws == {"Burckhardt"}
+    if name == "OffLaws":
+        assert {"Pacejka", "Kiencke"} <= laws

@@ -4,15 +4,20 @@ A scenario file (YAML)::
 
     name: DSW
     description: Dry -> Snow -> Wet
-    surfaces:                 # optional: more Burckhardt curves besides dry, wet, snow
-      ice: {b1: 0.05, b2: 306.39, b3: 0.0}
+    surfaces:                 # optional: more curves besides the named ones (NAMED_SURFACES)
+      sticky: {b1: 1.1, b2: 20.0, b3: 0.4}                                  # Burckhardt
+      grip: {law: pacejka, stiffness: 9.0, shape: 1.7, peak: 0.9, curvature: 0.6}
+      soft: {law: kiencke, slope: 15.0, c1: 60.0, c2: 10.0}
     segments:                 # in order; the first starts at 0, the last runs to the end
       - {start: 0.0, surface: dry}             # start: m rolled since touchdown
-      - {start: 40.0, surface: snow}
-      - {start: 80.0, left: wet, right: dry}   # split-mu: one surface per wheel
+      - {start: 40.0, surface: cobblestone_wet}
+      - {start: 80.0, left: grip, right: dry}  # split-mu: one surface per wheel
     actuator: fast            # optional: brake actuator preset (ebrake_sim.actuator_presets)
 
-A segment covers [start, next start); wheel 0 is left, 1 is right.
+A segment covers [start, next start); wheel 0 is left, 1 is right. A surface's ``law`` is
+``burckhardt`` (the default), ``pacejka`` or ``kiencke``, with that law's parameters as keys;
+each law refuses unphysical parameters (negative friction on slip [0, 1], no peak inside it)
+naming the field. Files are read by ``yamlio.read_yaml``: at most ``MAX_YAML_BYTES``, no aliases.
 """
 
 from __future__ import annotations
@@ -27,11 +32,24 @@ from typing import Any
 from ebrake_sim.actuator_presets import check_preset_name
 from ebrake_sim.friction import ROADS, TABLE_ROADS, Burckhardt
 from ebrake_sim.friction_law import FrictionLaw
+from ebrake_sim.kiencke import KIENCKE_ROADS, Kiencke
+from ebrake_sim.magic_formula import MAGIC_FORMULA_ROADS, Pacejka
 from ebrake_sim.paths import data_dir
 from ebrake_sim.yamlio import read_yaml
 
 SCENARIO_SUFFIX = ".yaml"
 WHEELS = 2
+NAMED_SURFACES: dict[str, FrictionLaw] = {**TABLE_ROADS, **MAGIC_FORMULA_ROADS, **KIENCKE_ROADS, **ROADS}
+"""Surfaces a segment may name without defining them: the paper's roads, the Burckhardt table, the
+magic-formula and the Kiencke curves."""
+LAWS: dict[str, tuple[type, tuple[str, ...]]] = {
+    "burckhardt": (Burckhardt, ("b1", "b2", "b3")),
+    "pacejka": (Pacejka, ("stiffness", "shape", "peak", "curvature")),
+    "kiencke": (Kiencke, ("slope", "c1", "c2")),
+}
+"""Friction laws a scenario's ``surfaces`` may use, with their parameters."""
+OFF_FAMILY = ("OffTable", "OffLaws", "OffSplit")
+"""Shipped scenarios off the estimator's training family (table roads, unseen laws)."""
 
 
 @dataclass(frozen=True)
@@ -71,7 +89,7 @@ class Scenario:
 
     name: str
     segments: tuple[Segment, ...]
-    curves: Mapping[str, FrictionLaw] = field(default_factory=lambda: {**TABLE_ROADS, **ROADS})
+    curves: Mapping[str, FrictionLaw] = field(default_factory=lambda: dict(NAMED_SURFACES))
     description: str = ""
     actuator: str | None = None
 
@@ -161,7 +179,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
 
 _TOP_KEYS = {"name", "description", "surfaces", "segments", "actuator"}
 _SEGMENT_KEYS = {"start", "surface", "left", "right"}
-_CURVE_KEYS = {"b1", "b2", "b3"}
 
 
 def parse_scenario(doc: Mapping[str, Any], source: str = "<mapping>") -> Scenario:
@@ -177,19 +194,14 @@ def parse_scenario(doc: Mapping[str, Any], source: str = "<mapping>") -> Scenari
     unknown = sorted(set(doc) - _TOP_KEYS)
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(_TOP_KEYS)}")
-    curves: dict[str, Burckhardt] = dict(ROADS)
+    curves: dict[str, FrictionLaw] = dict(NAMED_SURFACES)
     custom = doc.get("surfaces") or {}
     if not isinstance(custom, Mapping):
-        raise ValueError(f"{where}: surfaces must be a mapping name -> {{b1, b2, b3}}, got {custom!r}")
+        raise ValueError(
+            f"{where}: surfaces must be a mapping name -> {{law, parameters}}, got {type(custom).__name__}"
+        )
     for name, params in custom.items():
-        if not isinstance(params, Mapping) or set(params) != _CURVE_KEYS:
-            raise ValueError(f"{where}: surfaces.{name} must be a mapping with keys b1, b2, b3, got {params!r}")
-        try:
-            curves[str(name)] = Burckhardt(
-                *(_number(params[k], f"{where}: surfaces.{name}.{k}") for k in ("b1", "b2", "b3"))
-            )
-        except ValueError as exc:
-            raise ValueError(f"{where}: surfaces.{name}: {exc}") from None
+        curves[str(name)] = _law(params, f"{where}: surfaces.{name}")
     raw = doc.get("segments")
     if not isinstance(raw, list) or not raw:
         raise ValueError(f"{where}: segments must be a non-empty list of {{start, surface | left, right}}, got {raw!r}")
@@ -219,6 +231,26 @@ def parse_scenario(doc: Mapping[str, Any], source: str = "<mapping>") -> Scenari
         raise ValueError(f"{where}: actuator must be a preset name (string), got {actuator!r}")
     try:
         return Scenario(name, tuple(segments), curves, str(doc.get("description", "")), actuator)
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def _law(params: Any, where: str) -> FrictionLaw:
+    """One ``surfaces`` entry as a friction law; ``where`` names it in errors."""
+    if not isinstance(params, Mapping):
+        raise ValueError(f"{where} must be a mapping {{law, parameters}}, got {type(params).__name__}")
+    kind = params.get("law", "burckhardt")
+    if kind not in LAWS:
+        raise ValueError(f"{where}.law must be one of {sorted(LAWS)}, got {kind!r}")
+    cls, names = LAWS[kind]
+    keys = set(params) - {"law"}
+    if keys != set(names):
+        raise ValueError(
+            f"{where}: a {kind} surface takes exactly the keys {', '.join(names)} (and law),"
+            f" got {', '.join(sorted(map(str, keys))) or 'none'}"
+        )
+    try:
+        return cls(*(_number(params[k], f"{where}.{k}") for k in names))
     except ValueError as exc:
         raise ValueError(f"{where}: {exc}") from None
 

@@ -13,6 +13,21 @@ T = TypeVar("T")
 
 PROVENANCE = ("public", "assumption")
 """Allowed ``source`` tags of a documented parameter value."""
+MAX_YAML_BYTES = 256 * 1024
+"""Largest YAML file read, bytes: parameter and scenario files are a few kB."""
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """Safe loader that refuses aliases (``*name``): no parameter file needs them, and nested
+    aliases expand a file of a few hundred bytes into gigabytes (the "billion laughs")."""
+
+    def compose_node(self, parent, index):  # noqa: ANN001, ANN201 (PyYAML's signature)
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(
+                None, None, f"aliases are not allowed (found *{event.anchor})", event.start_mark
+            )
+        return super().compose_node(parent, index)
 
 
 def read_yaml(path: str | Path, what: str) -> dict[str, Any]:
@@ -30,13 +45,17 @@ def read_yaml(path: str | Path, what: str) -> dict[str, Any]:
     FileNotFoundError
         If the file does not exist.
     ValueError
-        If it is not valid YAML or its top level is not a mapping.
+        If it is larger than ``MAX_YAML_BYTES``, not valid YAML, uses an alias, or its top level is
+        not a mapping.
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{what} {str(path)!r} does not exist")
+    size = path.stat().st_size
+    if size > MAX_YAML_BYTES:
+        raise ValueError(f"{what} {str(path)!r} must be at most {MAX_YAML_BYTES} bytes, got {size}")
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.load(path.read_text(), Loader=_NoAliasLoader)  # noqa: S506 (a SafeLoader subclass)
     except yaml.YAMLError as exc:
         raise ValueError(f"{what} {str(path)!r} is not valid YAML: {exc}") from None
     if not isinstance(doc, dict):
