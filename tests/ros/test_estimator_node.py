@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 import time
 
+import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ebrake_estimator.estimate import STATUS_OK, STATUS_WARMING_UP
-from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
+from ebrake_estimator.estimate import STATUS_OK, STATUS_WARMING_UP, USABLE_STATUSES
+from ebrake_estimator.pipeline import EstimatorPipeline, make_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import simulate_landing
@@ -49,10 +50,13 @@ def _publish(node, speed_pub, wheel_pub, rows, corrupt_step: int, got: list) -> 
         rclpy.spin_once(node, timeout_sec=0.0)
 
 
-def test_node_estimates_equal_the_core_and_reject_bad_pairs(ros_env, test_node, launcher):
+@pytest.mark.parametrize("kind", ["mlp", "rls"])
+def test_node_estimates_equal_the_core_and_reject_bad_pairs(ros_env, test_node, launcher, kind):
     rows = _measurements()
     corrupt = 250
-    launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator", params={"seed": SEED})
+    launcher.start(
+        "ebrake_estimator", "estimator_node", ros_env, node_name="estimator", params={"seed": SEED, "kind": kind}
+    )
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     got: list[FrictionEstimate] = []
     est_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -71,17 +75,17 @@ def test_node_estimates_equal_the_core_and_reject_bad_pairs(ros_env, test_node, 
     # The same measurements through the core, with the step the node saw corrupted the same way.
     from ebrake_sim.sensors import Measurement
 
-    pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
+    pipeline = EstimatorPipeline(make_predictor(kind), load_aircraft())
     pipeline.reset(SEED)
     want = []
     for step, t, v, rates, torques in rows:
         want += pipeline.update(Measurement(step, t, math.nan if step == corrupt else v, rates, torques))
     for msg, est in zip(sorted(got, key=lambda m: (m.step, m.wheel)), want, strict=True):
         assert (msg.step, msg.wheel, msg.status) == (est.step, est.wheel, est.status)
-        if est.status == STATUS_OK:
+        if est.status in USABLE_STATUSES:
             assert msg.optimal_slip == est.optimal_slip and msg.sigma == est.sigma
     statuses = {m.status for m in got}
-    assert STATUS_WARMING_UP in statuses and STATUS_OK in statuses
+    assert STATUS_WARMING_UP in statuses and statuses & (USABLE_STATUSES if kind == "rls" else {STATUS_OK})
     after = [m for m in got if m.step > corrupt]
     before = [m for m in got if m.step < corrupt]
     assert min(m.rejected for m in after) > max(m.rejected for m in before[-2:]), "NaN speed not counted"
