@@ -26,6 +26,11 @@ stays dt.
 A step whose two wheels are in the same state, on the same surface and under the same command
 integrates one wheel for both: the arithmetic, and so the result, is the same bit for bit.
 
+The friction law: a segment with Burckhardt curves under both wheels runs the inline Burckhardt
+arithmetic of :meth:`Plant.step` (the fast path); every other segment, whatever its laws, runs
+``plant_rhs.integrate``, the right-hand side written once. Both do the same operations in the same
+order (``Plant(fast_path=False)`` and ``tests/test_sim_plant_laws.py`` hold them equal).
+
 A brake cannot drive a wheel backwards: w >= 0, and a stopped wheel stays
 stopped while the brake torque holds it (r F_x <= T_b). For negative slip (the
 wheel faster than the ground, e.g. free roll under drag) the friction is the
