@@ -26,7 +26,9 @@ from ebrake_tools.graph import wait_for_publishers
 from ebrake_tools.processes import start_node
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-SCENARIO, SEED, RATE_HZ = "DSW", 7, 200.0
+SEED, RATE_HZ = 7, 200.0
+SURFACES = {"DSW": {"dry", "snow", "wet"}, "OffSplit": {"cobblestone_wet", "worn_grooved"}}
+"""Scenario -> the left wheel's surfaces over the roll (OffSplit: off-family laws, the plant_rhs path)."""
 NAN_STEP, SKIPPED_STEP, STALE_STEP = 20, 30, 40
 LOCKSTEP_TIMEOUT = 2.0  # generous: a spurious miss on a loaded machine would break the identity check
 
@@ -88,10 +90,11 @@ def _run_controller(node, sim, timeout: float = 60.0) -> tuple[dict[int, GroundT
     return truths, statuses
 
 
-def test_lockstep_trajectory_equals_in_process_run(ros_env, test_node, tmp_path):
+@pytest.mark.parametrize("scenario", sorted(SURFACES))
+def test_lockstep_trajectory_equals_in_process_run(ros_env, test_node, tmp_path, scenario):
     sim = start_node(
         "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
-        params={"scenario": SCENARIO, "seed": SEED, "rate_hz": RATE_HZ, "sensor_noise": True,
+        params={"scenario": scenario, "seed": SEED, "rate_hz": RATE_HZ, "sensor_noise": True,
                 "lockstep_timeout": LOCKSTEP_TIMEOUT, "min_subscribers": 1, "start_timeout": 30.0},
     )  # fmt: skip
     try:
@@ -101,7 +104,7 @@ def test_lockstep_trajectory_equals_in_process_run(ros_env, test_node, tmp_path)
         sim.stop()
 
     reference = simulate_landing(
-        SCENARIO, None, HeldAt(_law(), {NAN_STEP, SKIPPED_STEP}), LandingConfig(rate_hz=RATE_HZ), seed=SEED
+        scenario, None, HeldAt(_law(), {NAN_STEP, SKIPPED_STEP}), LandingConfig(rate_hz=RATE_HZ), seed=SEED
     )
     final = statuses[-1]
     assert final.state == SimStatus.STATE_FINISHED and final.reason == reference.reason
@@ -121,7 +124,7 @@ def test_lockstep_trajectory_equals_in_process_run(ros_env, test_node, tmp_path)
     for name, values in got.items():
         expected = getattr(reference, name)
         assert np.array_equal(np.array(values), expected), f"{name} differs from the in-process run"
-    assert set(reference.surface[:, 0]) == {"dry", "snow", "wet"}
+    assert set(reference.surface[:, 0]) == SURFACES[scenario]
 
 
 def test_skip_ahead_schedule_counts_a_late_step_once():
