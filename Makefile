@@ -5,13 +5,14 @@ SHELL := /bin/bash
 BOOT := . scripts/bootstrap.sh &&
 SCENARIO ?= DSW
 POLICY ?= mlp
-OUT ?= out/landing
+OUT ?=
 
 .PHONY: demo test lint setup clean
 
-## demo: closed-loop Dry-Snow-Wet landing through the ROS graph, with its report in $(OUT)
+## demo: closed-loop Dry-Snow-Wet landing through the ROS graph; report in a fresh out/landing/<UTC time>/
+## (linked as out/landing/latest), or in OUT=DIR (new or empty)
 demo:
-	$(BOOT) python scripts/run_landing.py --scenario $(SCENARIO) --policy $(POLICY) --out $(OUT)
+	$(BOOT) python scripts/run_landing.py --scenario $(SCENARIO) --policy $(POLICY) $(if $(OUT),--out $(OUT))
 
 ## test: ruff, then every test (pure core and ROS graph)
 test: lint

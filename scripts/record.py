@@ -9,7 +9,7 @@ Usage::
 
 Without ``--topics`` every topic that appears on the graph is recorded. Prints
 ``recording N topics: ...`` whenever topics are added, ``acknowledged N messages`` as messages
-become durable, and ``stopped: ...`` at the end. SIGINT or SIGTERM stop it cleanly (exit 0);
+become durable, and ``stopped: ...`` at the end. SIGINT, SIGTERM or SIGHUP stop it cleanly (exit 0);
 see docs/recording.md for what a kill leaves behind.
 """
 
@@ -26,6 +26,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from ebrake_tools.bag import STORAGES
+from ebrake_tools.interrupts import STOP_SIGNALS
 from ebrake_tools.recorder import Recorder, RecorderConfig, TopicSpec
 
 _DEFAULTS = RecorderConfig(out=Path("."))
@@ -54,6 +55,10 @@ def parse_args(argv: list[str]) -> RecorderConfig:
     )
     parser.add_argument("--node-name", default=_DEFAULTS.node_name, help="name of the recorder node")
     args = parser.parse_args(remove_ros_args(argv)[1:])
+    if args.out.exists() or args.out.is_symlink():
+        parser.error(f"--out {args.out} exists; a recording never overwrites anything: choose a new path")
+    if not args.out.parent.is_dir():
+        parser.error(f"--out {args.out}: its folder {args.out.parent} does not exist")
     try:
         return RecorderConfig(
             out=args.out,
@@ -73,14 +78,16 @@ def parse_args(argv: list[str]) -> RecorderConfig:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Record until SIGINT or SIGTERM; returns the exit status."""
+    """Record until SIGINT, SIGTERM or SIGHUP; returns the exit status."""
     argv = sys.argv if argv is None else argv
-    config = parse_args(argv)
     stop = threading.Event()
-    # Our handlers only ask the loop to stop, so the bag is always closed by the normal path.
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    # Our handlers only ask the loop to stop, so the bag is always closed by the normal path; a stop
+    # that a parent held back during our imports (ebrake_tools.processes) is delivered at the unblock.
+    for sig in STOP_SIGNALS:
         signal.signal(sig, lambda *_: stop.set())
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+    config = parse_args(argv)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     try:
         with Recorder(config) as recorder:
             recorder.run(stop)
@@ -89,6 +96,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"record.py: {exc}{cause}", file=sys.stderr)
         return 1
     finally:
+        # Python's finalization would reset our handlers to the default action: a late signal would kill.
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
         rclpy.try_shutdown()
     return 0
 

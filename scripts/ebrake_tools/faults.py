@@ -445,11 +445,9 @@ class Actions:
                 run.expect_exit(proc)
             _signal_group(proc.process.pid, action.sig)
         elif action.kind == "restart":
-            from ebrake_tools.processes import NodeProcess
-
             self._restarts[action.node] += 1
             log = run.group.log_dir / f"{action.node}-restart{self._restarts[action.node]}.log"
-            action.process = run.group.add(NodeProcess(proc.name, proc.argv, proc.env, log).start())
+            action.process = run.group.add(proc.restarted(log).start())
         elif action.kind == "pause":
             _signal_group(proc.process.pid, signal.SIGSTOP)
             self._paused.append((time.monotonic() + action.duration, proc.process.pid, action))

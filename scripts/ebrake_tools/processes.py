@@ -18,6 +18,8 @@ from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
+from ebrake_tools.interrupts import STOP_SIGNALS, deferred
+
 STOP_GRACE_S = 5.0
 """Wall seconds a node gets to exit after SIGINT before SIGTERM, then SIGKILL."""
 
@@ -80,25 +82,44 @@ class NodeProcess:
         Environment of the child.
     log_path : Path or None
         File receiving the child's stdout and stderr; None inherits ours.
+    hold_stop_signals : bool
+        Start the child with SIGINT, SIGTERM and SIGHUP blocked, for a program that unblocks them
+        once it handles them (every ebrake node and the recorder: ``ebrake_sim.shutdown``). A stop
+        sent during its imports then waits for it instead of ending it with a traceback; a program
+        that never unblocks them could only be killed.
     """
 
     name: str
     argv: list[str]
     env: dict[str, str]
     log_path: Path | None = None
+    hold_stop_signals: bool = False
     process: subprocess.Popen[bytes] | None = field(default=None, init=False)
 
     def start(self) -> NodeProcess:
-        """Start the child in its own process group."""
-        out = open(self.log_path, "wb") if self.log_path else None  # noqa: SIM115 - the child owns it
-        try:
-            self.process = subprocess.Popen(
-                self.argv, env=self.env, stdout=out, stderr=subprocess.STDOUT if out else None, start_new_session=True
-            )
-        finally:
-            if out:
-                out.close()
+        """Start the child in its own process group (a stop signal to us waits until it is tracked)."""
+        with deferred():
+            out = open(self.log_path, "wb") if self.log_path else None  # noqa: SIM115 - the child owns it
+            # The child inherits the signal mask of the thread that forks it.
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if self.hold_stop_signals else None
+            try:
+                self.process = subprocess.Popen(
+                    self.argv,
+                    env=self.env,
+                    stdout=out,
+                    stderr=subprocess.STDOUT if out else None,
+                    start_new_session=True,
+                )
+            finally:
+                if mask is not None:
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+                if out:
+                    out.close()
         return self
+
+    def restarted(self, log_path: Path | None = None) -> NodeProcess:
+        """A new, not yet started process with the same command line (and ``log_path`` if given)."""
+        return NodeProcess(self.name, self.argv, self.env, log_path or self.log_path, self.hold_stop_signals)
 
     @property
     def returncode(self) -> int | None:
@@ -155,7 +176,7 @@ def start_node(
     argv += ros_arguments(node_name, params, params_file)
     label = node_name or executable
     log_path = (log_dir / f"{label}.log") if log_dir else None
-    return NodeProcess(label, argv, dict(env), log_path).start()
+    return NodeProcess(label, argv, dict(env), log_path, hold_stop_signals=True).start()
 
 
 class NodeGroup:
@@ -183,8 +204,9 @@ class NodeGroup:
         return [n for n in self.nodes if n.returncode not in (None, 0)]
 
     def stop_all(self) -> dict[str, int | None]:
-        """Stop every child; returns exit status by node name."""
-        return {node.name: node.stop() for node in reversed(self.nodes)}
+        """Stop every child (a stop signal to us does not cut this short); returns exit status by node name."""
+        with deferred():
+            return {node.name: node.stop() for node in reversed(self.nodes)}
 
     def __enter__(self) -> NodeGroup:
         return self

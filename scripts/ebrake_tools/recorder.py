@@ -591,4 +591,4 @@ def recorder_process(
     out: str | Path, env: Mapping[str, str], topics: Iterable[str] = (), log_path: Path | None = None, **options: object
 ) -> NodeProcess:
     """A (not yet started) :class:`NodeProcess` running the recorder; see :func:`record_command`."""
-    return NodeProcess("recorder", record_command(out, topics, **options), dict(env), log_path)
+    return NodeProcess("recorder", record_command(out, topics, **options), dict(env), log_path, hold_stop_signals=True)

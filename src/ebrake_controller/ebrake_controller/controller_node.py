@@ -83,6 +83,7 @@ from ebrake_sim.input_guard import (
 )
 from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.sensors import Measurement
+from ebrake_sim.shutdown import StopSignals
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -224,6 +225,7 @@ class ControllerNode(Node):
         self.waiter = SubscriptionWaiter(self, subs)
         # Last in the list: a batch's measurements are handled before the tick they answer.
         self.clock_waiter = SubscriptionWaiter(self, [*subs, self._clock_sub])
+        self._executor: SingleThreadedExecutor | None = None
         self.get_logger().info(
             f"controller: policy {self.core.config.setpoint.policy}, "
             f"{'lockstep' if self._lockstep else 'no waiting'}, estimator tick every {self._decimation} steps,"
@@ -567,7 +569,9 @@ class ControllerNode(Node):
         self._pub = self.create_publisher(BrakeCommand, "/brake_command", QOS)
 
     def destroy_node(self) -> None:
-        """Release the lockstep wait sets first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        """Release the executor and the lockstep wait sets first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        if self._executor is not None:
+            self._executor.shutdown()
         self.waiter.destroy()
         self.clock_waiter.destroy()
         super().destroy_node()
@@ -579,7 +583,7 @@ class ControllerNode(Node):
         /clock tick: a step the plant announced but whose measurements did not come is then
         assembled without them and answered once waited out.
         """
-        executor = SingleThreadedExecutor()
+        executor = self._executor = SingleThreadedExecutor()
         executor.add_node(self)
         self.wait_for_inputs(executor)
         turns = 0
@@ -613,21 +617,31 @@ class ControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Entry point of ``ros2 run ebrake_controller controller_node``."""
+    """Entry point of ``ros2 run ebrake_controller controller_node``; SIGINT, SIGTERM or SIGHUP: status 0."""
+    signals = StopSignals().install()
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
-        node = ControllerNode()
-        node.spin_roll()
+        if not signals.requested:
+            node = ControllerNode()
+            node.spin_roll()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, FileNotFoundError) as exc:
-        print(f"[controller] fatal: {exc}", file=sys.stderr)
-        sys.exit(2)
+        if not signals.requested:
+            print(f"[controller] fatal: {exc}", file=sys.stderr)
+            code = 2
+    except Exception:
+        # An rcl call that fails because a stop signal shut the context down is the stop, not a fault.
+        if not signals.requested:
+            raise
     finally:
+        signals.quiet()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    sys.exit(code)
 
 
 if __name__ == "__main__":

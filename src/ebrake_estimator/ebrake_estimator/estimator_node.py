@@ -54,6 +54,7 @@ from ebrake_sim.input_guard import (
     step_problem,
 )
 from ebrake_sim.sensors import Measurement
+from ebrake_sim.shutdown import StopSignals
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 NOTES = {
@@ -163,6 +164,7 @@ class EstimatorNode(Node):
         # The measurements are waited on directly (an executor turn per message costs ~0.2 ms, see
         # ebrake_sim.wait_set); the executor gets a turn now and then for parameter services.
         self._waiter = SubscriptionWaiter(self, subs)
+        self._executor: SingleThreadedExecutor | None = None
         self.get_logger().info(
             f"estimator {kind}: S={samples}, n={window}, every {decimation} steps, model "
             f"{path if kind == 'mlp' else NOTES[kind]}"
@@ -250,13 +252,15 @@ class EstimatorNode(Node):
         self._publish_diagnostics(max(self._last_fed, 0))
 
     def destroy_node(self) -> None:
-        """Release the lockstep wait set first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        """Release the executor and the lockstep wait set first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        if self._executor is not None:
+            self._executor.shutdown()
         self._waiter.destroy()
         super().destroy_node()
 
     def spin_roll(self) -> None:
         """The node's loop: take the measurements as they come; serve parameters between them."""
-        executor = SingleThreadedExecutor()
+        executor = self._executor = SingleThreadedExecutor()
         executor.add_node(self)
         turns = 0
         while rclpy.ok():
@@ -285,24 +289,34 @@ class EstimatorNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Entry point of ``ros2 run ebrake_estimator estimator_node``."""
+    """Entry point of ``ros2 run ebrake_estimator estimator_node``; SIGINT, SIGTERM or SIGHUP stop it with status 0."""
     # A crash in native code (rcl, DDS, the MC-dropout kernel) then leaves the Python stacks of every thread in the log.
     faulthandler.enable()
+    signals = StopSignals().install()
     rclpy.init(args=args)
     node = None
+    code = 0
     try:
-        node = EstimatorNode()
-        node.spin_roll()
+        if not signals.requested:
+            node = EstimatorNode()
+            node.spin_roll()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ArtifactError, ValueError, FileNotFoundError) as exc:
         # Bad model or parameters: say exactly what and stop; there is nothing safe to publish.
-        print(f"[estimator] fatal: {exc}", file=sys.stderr)
-        sys.exit(2)
+        if not signals.requested:
+            print(f"[estimator] fatal: {exc}", file=sys.stderr)
+            code = 2
+    except Exception:
+        # An rcl call that fails because a stop signal shut the context down is the stop, not a fault.
+        if not signals.requested:
+            raise
     finally:
+        signals.quiet()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+    sys.exit(code)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,7 @@ from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
+from ebrake_sim.shutdown import StopSignals
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
@@ -396,7 +397,8 @@ class SimNode(Node):
         return True
 
     def destroy_node(self) -> None:
-        """Release the lockstep wait set first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        """Release the executor and the lockstep wait set first, then the node (see ``SubscriptionWaiter.destroy``)."""
+        self._executor.shutdown()
         self._waiter.destroy()
         super().destroy_node()
 
@@ -483,22 +485,30 @@ class SimNode(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Entry point of ``ros2 run ebrake_sim sim_node``."""
+    """Entry point of ``ros2 run ebrake_sim sim_node``; SIGINT, SIGTERM or SIGHUP stop it with status 0."""
+    signals = StopSignals().install()
     rclpy.init(args=args)
     code = 1
     node: SimNode | None = None
     try:
-        node = SimNode()
-        code = node.run()
-    except (ValueError, FileNotFoundError, ParameterException) as exc:
-        rclpy.logging.get_logger("ebrake_sim").error(f"cannot start: {exc}")
+        if not signals.requested:
+            node = SimNode()
+            code = node.run()
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
+    except (ValueError, FileNotFoundError, ParameterException) as exc:
+        if not signals.requested:
+            rclpy.logging.get_logger("ebrake_sim").error(f"cannot start: {exc}")
+    except Exception:
+        # An rcl call that fails because a stop signal shut the context down mid-step is the stop, not a fault.
+        if not signals.requested:
+            raise
     finally:
+        signals.quiet()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    sys.exit(code)
+    sys.exit(0 if signals.requested else code)
 
 
 if __name__ == "__main__":

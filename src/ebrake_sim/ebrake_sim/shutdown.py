@@ -1,0 +1,84 @@
+"""Stop signals of a node process: a request to stop, never an exception, and a cleanup nothing interrupts.
+
+rclpy's own handling (its default) has two races that ended nodes with tracebacks and, rarely,
+segfaults at shutdown. Its C signal handler first calls Python's, which raises
+``KeyboardInterrupt`` in the main thread at once, and only then wakes a helper thread that
+triggers every registered guard condition and shuts the contexts down. So the main thread
+could already be destroying executors, wait sets and nodes (their guard conditions) while the
+helper thread still walked the list of guard conditions (use after free: a segfault, or
+``rcl_trigger_guard_condition() failed: guard condition implementation is invalid``), and a
+second SIGINT raised ``KeyboardInterrupt`` inside ``destroy_node``. The exception could also
+surface inside a pybind11 conversion (``take_message``) as ``RuntimeError: Unable to convert
+call argument``.
+
+:class:`StopSignals` replaces the exception by a note: the Python-level handler of SIGINT,
+SIGTERM and SIGHUP records the signal and returns, and rclpy's handler, chained in front of it
+by ``rclpy.init``, still shuts the context down, so the node's loops end through
+``ExternalShutdownException`` or ``rclpy.ok()`` only after the helper thread has triggered the
+guard conditions. :meth:`StopSignals.quiet` then uninstalls rclpy's handler, which joins the
+helper thread, before anything is destroyed, and ignores later signals. Every node's
+``main()``::
+
+    signals = StopSignals().install()  # before rclpy.init
+    rclpy.init(args=args)
+    try:
+        node = Node(); node.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        signals.quiet()  # before any executor, wait set or node is destroyed
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+A parent that starts the node with these signals blocked (``ebrake_tools.processes``) gets
+them delivered at :meth:`StopSignals.install`, so a stop sent during the imports is honoured
+without a ``KeyboardInterrupt`` traceback.
+"""
+
+from __future__ import annotations
+
+import signal
+from types import FrameType
+
+from rclpy.signals import uninstall_signal_handlers
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""Signals that ask a node to stop: Ctrl-C, ``kill`` / ``ros2 launch``'s escalation, a closed terminal."""
+
+
+class StopSignals:
+    """Record stop signals instead of raising, for a node process's ``main()``; see the module docstring."""
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+        """Signal numbers received so far, in order."""
+
+    @property
+    def requested(self) -> bool:
+        """True once any stop signal came."""
+        return bool(self.received)
+
+    def install(self) -> StopSignals:
+        """Take over SIGINT, SIGTERM and SIGHUP (call before ``rclpy.init``) and unblock them.
+
+        A signal that a parent blocked for the start-up and that is pending is delivered here.
+        """
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, self._note)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+        return self
+
+    def quiet(self) -> None:
+        """Stop rclpy's signal handling (joins its helper thread), then ignore the stop signals.
+
+        The process is ending: nothing may interrupt its cleanup, and Python's finalization resets
+        every signal it handles to the default action, so a signal during the interpreter's exit
+        (DDS teardown) would otherwise kill the process (status -2 or -15). Idempotent; call it
+        before destroying executors, wait sets or nodes. A hung cleanup then takes SIGKILL.
+        """
+        uninstall_signal_handlers()
+        for sig in STOP_SIGNALS:
+            signal.signal(sig, signal.SIG_IGN)
+
+    def _note(self, signum: int, _frame: FrameType | None) -> None:
+        self.received.append(signum)
