@@ -187,6 +187,7 @@ def _run(args: argparse.Namespace) -> int:
         "rejected_commands": int(status.rejected_commands) if status else None,
         "deadline_misses": int(status.deadline_misses) if status else None,
         "total_wall_time_s": round(time.monotonic() - started, 1),
+        "missing_from_bag": ", ".join(f"{t} {n}" for t, n in run.missing.items()) or "none",
     }
     if run.bag is None:
         print(json.dumps({"scenario": args.scenario, "policy": args.policy, **info}, indent=2))
@@ -198,6 +199,8 @@ def _run(args: argparse.Namespace) -> int:
     metrics = write_report(result, out, info)
     print(json.dumps({"scenario": args.scenario, "policy": args.policy, **metrics.as_dict(), **info}, indent=2))
     print(f"report: {out / 'report.md'}")
+    if run.missing:
+        print(f"run_landing: the bag misses messages the simulator published: {run.missing}", file=sys.stderr)
     return 0
 
 

@@ -36,6 +36,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--max-delay", type=float, default=6.0, help="latest first signal after a start, s")
     parser.add_argument("--out", type=Path, required=True, help="new folder for the logs and summary.json")
     parser.add_argument("--before", action="store_true", help="measure code without start-up signal holding")
+    parser.add_argument(
+        "--from-ready", action="store_true", help="draw each moment after the node's first log line, not its start"
+    )
     parser.add_argument("--record-script", type=Path, default=RECORD_SCRIPT, help="record.py to run")
     args = parser.parse_args(argv)
     if args.out.exists():
@@ -54,7 +57,15 @@ def main(argv: list[str] | None = None) -> int:
         stop.raise_pending()
         env = lease.env()
         for i in range(args.graph_cycles):
-            new = graph_cycle(env, args.out / f"graph{i:04d}", rng, args.max_delay, not args.before, args.record_script)
+            new = graph_cycle(
+                env,
+                args.out / f"graph{i:04d}",
+                rng,
+                args.max_delay,
+                not args.before,
+                args.record_script,
+                args.from_ready,
+            )
             outcomes += new
             _progress(i, "graph", outcomes, new)
         for i in range(args.orchestrator_cycles):
@@ -72,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         "wall_s": round(time.monotonic() - started, 1),
         "seed": args.seed,
         "before": args.before,
+        "from_ready": args.from_ready,
     }
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps({k: v for k, v in summary.items() if k != "bad"}, indent=2))

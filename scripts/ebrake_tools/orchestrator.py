@@ -24,14 +24,14 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
-from ebrake_msgs.msg import SimStatus
+from ebrake_msgs.msg import BrakeCommand, SimStatus, WheelStates
 from ebrake_sim.actuator_presets import check_preset_name
 from ebrake_tools.bag import acknowledged_counts
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
-from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until
+from ebrake_tools.processes import NodeGroup, NodeProcess
 from ebrake_tools.recorder import recorder_process
 
 POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware")
@@ -47,6 +47,8 @@ GRAPH_TOPICS = (
     "/diagnostics:diagnostic_msgs/msg/DiagnosticArray",
 )
 """What a graph run records, typed so the recorder subscribes before any publisher exists."""
+SIM_DATA_TOPICS = ("/ground_speed", "/wheel_states", "/ground_truth")
+"""Topics the simulator publishes once per step, 0..K: a complete bag holds K + 1 of each."""
 LATCHED_TOPICS = ("/friction_estimate",)
 """Recorded transient-local: estimates are latched (depth 100), so those sent before the estimator's writer
 matched the recorder's reader still reach the bag (a run that started at once lost its first 13 ticks)."""
@@ -92,6 +94,9 @@ class GraphRunConfig:
         Wall-clock bound on the whole run, s, > 0.
     startup_timeout : float
         Wall-clock bound on discovery of each connection, s, > 0.
+    stall_timeout : float
+        Wall seconds without a new /sim_status (one per 100 steps) after which the roll counts as
+        stalled and the node holding it up is named, s, > 0.
     remaps : dict
         Extra topic remaps per node (``sim``, ``estimator``, ``controller``), as ``"/from:=/to"`` rules.
     hooks : tuple
@@ -110,6 +115,7 @@ class GraphRunConfig:
     controller_params: dict[str, object] = field(default_factory=dict)
     timeout: float = 600.0
     startup_timeout: float = 30.0
+    stall_timeout: float = 30.0
     remaps: dict[str, Sequence[str]] = field(default_factory=dict)
     hooks: tuple[GraphHook, ...] = ()
 
@@ -125,8 +131,8 @@ class GraphRunConfig:
             raise ValueError(f"GraphRunConfig.mode must be one of {MODES}, got {self.mode!r}")
         if self.seed < 0:
             raise ValueError(f"GraphRunConfig.seed must be >= 0, got {self.seed}")
-        if not self.timeout > 0 or not self.startup_timeout > 0:
-            raise ValueError("GraphRunConfig.timeout and .startup_timeout must be > 0 s")
+        if not self.timeout > 0 or not self.startup_timeout > 0 or not self.stall_timeout > 0:
+            raise ValueError("GraphRunConfig.timeout, .startup_timeout and .stall_timeout must be > 0 s")
         unknown = sorted(set(self.remaps) - {"sim", "estimator", "controller"})
         if unknown:
             raise ValueError(f"GraphRunConfig.remaps: unknown nodes {unknown}; use sim, estimator, controller")
@@ -211,6 +217,9 @@ class GraphRunResult:
         Simulated seconds of the roll, s.
     exit_codes : dict
         Exit status of every node process.
+    missing : dict
+        Messages of each simulator topic (``SIM_DATA_TOPICS``) that the simulator published and the
+        bag does not hold (empty: the bag is complete).
     """
 
     bag: Path | None
@@ -218,6 +227,7 @@ class GraphRunResult:
     wall_time: float
     sim_time: float
     exit_codes: dict[str, int | None]
+    missing: dict[str, int] = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -234,6 +244,56 @@ def _check_alive(
             raise NodeFailedError(node.name, f"exited with status {code}", node.log_tail())
 
 
+class _Progress:
+    """The newest step the simulator published and the newest one the controller answered.
+
+    Subscribed only once a roll looks stalled (best effort, keep last): at 1 kHz the orchestrator's
+    executor would otherwise turn once per message for the whole roll.
+    """
+
+    LISTEN_S = 2.0
+    """Wall seconds of listening (discovery included) before the verdict, s."""
+
+    def __init__(self, node: Node, executor: Executor) -> None:
+        self.published = -1
+        self.answered = -1
+        subs = [
+            node.create_subscription(WheelStates, "/wheel_states", self._on_wheels, qos_profile_sensor_data),
+            node.create_subscription(BrakeCommand, "/brake_command", self._on_command, qos_profile_sensor_data),
+        ]
+        deadline = time.monotonic() + self.LISTEN_S
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        for sub in subs:
+            node.destroy_subscription(sub)
+
+    def _on_wheels(self, msg: WheelStates) -> None:
+        self.published = max(self.published, int(msg.step))
+
+    def _on_command(self, msg: BrakeCommand) -> None:
+        self.answered = max(self.answered, int(msg.step))
+
+
+def _stall_culprit(group: NodeGroup, node: Node, executor: Executor) -> tuple[str, str]:
+    """Who holds a stalled roll up, and why: a stopped process first, else the side that is behind."""
+    progress = _Progress(node, executor)
+    for proc in group.nodes:
+        if proc.returncode is None and _process_state(proc.process.pid) in ("T", "t"):
+            return proc.name, "its process is stopped (SIGSTOP)"
+    seen = f"the sim published step {progress.published}, the controller answered step {progress.answered}"
+    if progress.answered < progress.published:
+        return "controller", f"no command for the newest step ({seen})"
+    return "sim", f"no new step ({seen})"
+
+
+def _process_state(pid: int) -> str:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return "?"
+    return stat.rpartition(")")[2].split()[0]
+
+
 def _remap_args(rules: Sequence[str]) -> list[str]:
     return ["--ros-args", *[arg for rule in rules for arg in ("-r", rule)], "--"] if rules else []
 
@@ -245,20 +305,33 @@ def _call_hooks(hooks: Sequence[GraphHook], method: str, run: GraphRun) -> None:
             call(run)
 
 
-def _await_recorded(bag: Path, last_step: int, timeout: float) -> None:
-    """Wait until the recorder has acknowledged every step's ground truth and command.
+RECORD_SETTLE_S = 2.0
+"""Wall seconds without a new acknowledgement after which the recorder counts as done with the roll, s."""
 
-    Stopping the recorder earlier would drop what DDS has not delivered yet. The plant
-    publishes the ground truth of steps 0..K and the controller answers steps 0..K-1.
+
+def _await_recorded(bag: Path, last_step: int, timeout: float) -> dict[str, int]:
+    """Wait until the recorder has acknowledged every message the simulator published; returns what is missing.
+
+    Stopping the recorder earlier would drop what DDS has not delivered yet. The plant publishes
+    the measurements and the ground truth of steps 0..K; how many commands the controller sent
+    is not known here (it may skip steps), so the wait ends once the plant's topics are complete,
+    or once nothing new was acknowledged for ``RECORD_SETTLE_S`` (then the shortfall per topic is
+    returned), or at ``timeout``.
     """
-    expected = {"/ground_truth": last_step + 1, "/brake_command": last_step}
-    done = wait_until(
-        lambda: all(acknowledged_counts(bag).get(t, 0) >= n for t, n in expected.items()), timeout, period=0.1
-    )
-    if not done:
-        raise NodeFailedError(
-            "recorder", f"acknowledged {acknowledged_counts(bag)} of at least {expected} within {timeout:.0f} s"
-        )
+    expected = {topic: last_step + 1 for topic in SIM_DATA_TOPICS}
+    deadline = time.monotonic() + timeout
+    counts = acknowledged_counts(bag)
+    changed = time.monotonic()
+    while time.monotonic() < deadline:
+        if all(counts.get(t, 0) >= n for t, n in expected.items()):
+            break
+        time.sleep(0.1)
+        now_counts = acknowledged_counts(bag)
+        if now_counts != counts:
+            counts, changed = now_counts, time.monotonic()
+        elif time.monotonic() - changed > RECORD_SETTLE_S:
+            break
+    return {t: n - counts.get(t, 0) for t, n in expected.items() if counts.get(t, 0) < n}
 
 
 def run_graph(config: GraphRunConfig) -> GraphRunResult:
@@ -268,8 +341,8 @@ def run_graph(config: GraphRunConfig) -> GraphRunResult:
     ------
     NodeFailedError
         A node exited with an error or did not connect in time; all nodes are stopped.
-    TimeoutError
-        The roll did not end within ``config.timeout``.
+        A roll that stalls (``config.stall_timeout``) or does not end within ``config.timeout`` names the
+        node that holds it up.
     """
     out = Path(config.out_dir)
     logs = out / "logs"
@@ -351,12 +424,16 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
         extra_args=_remap_args(config.remaps.get("sim", ())),
     )
 
+    def alive() -> None:
+        _check_alive(group, expected=run.expected_exits)
+
     def connected(topic: str, pubs: int, subs: int) -> None:
+        # Each turn also checks the processes: a node that dies while the graph connects is named at once.
         try:
             if pubs:
-                wait_for_publishers(node, topic, pubs, config.startup_timeout, executor)
+                wait_for_publishers(node, topic, pubs, config.startup_timeout, executor, check=alive)
             if subs:
-                wait_for_subscribers(node, topic, subs, config.startup_timeout, executor)
+                wait_for_subscribers(node, topic, subs, config.startup_timeout, executor, check=alive)
         except TimeoutError as exc:
             _check_alive(group, expected=run.expected_exits)
             raise NodeFailedError("graph", str(exc)) from None
@@ -368,9 +445,17 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
     start = time.monotonic()
     first_step_wall: float | None = None
     sim = next(n for n in group.nodes if n.name == "sim")
+    seen, last_progress = len(statuses), start
     while sim.returncode is None:
-        if time.monotonic() - start > config.timeout:
-            raise TimeoutError(f"roll did not end within {config.timeout:.0f} s wall time")
+        now = time.monotonic()
+        if now - start > config.timeout:
+            culprit, why = _stall_culprit(group, node, executor)
+            raise NodeFailedError(culprit, f"roll did not end within {config.timeout:.0f} s wall time: {why}")
+        if len(statuses) != seen:
+            seen, last_progress = len(statuses), now
+        elif now - last_progress > config.stall_timeout:
+            culprit, why = _stall_culprit(group, node, executor)
+            raise NodeFailedError(culprit, f"stalled: no roll progress for {config.stall_timeout:.0f} s wall: {why}")
         _check_alive(group, expected=run.expected_exits)
         executor.spin_once(timeout_sec=0.05)
         if first_step_wall is None and statuses:
@@ -386,8 +471,9 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
     _check_alive(group, allow_done=("sim",), expected=run.expected_exits)
     final = statuses[-1] if statuses else None
     recorder_stopped = any(n.name == "recorder" and id(n) in run.expected_exits for n in group.nodes)
+    missing: dict[str, int] = {}
     if bag is not None and final is not None and not recorder_stopped:
-        _await_recorded(bag, final.step, config.startup_timeout)
+        missing = _await_recorded(bag, final.step, config.startup_timeout)
     codes = group.stop_all()
     failed = [n for n in group.nodes if n.returncode not in (0, None) and id(n) not in run.expected_exits]
     if failed:
@@ -399,4 +485,5 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
         wall_time=end_wall - (first_step_wall or start),
         sim_time=final.elapsed if final else 0.0,
         exit_codes=codes,
+        missing=missing,
     )

@@ -31,7 +31,7 @@ PATTERNS = ("INT", "TERM", "INT,INT", "INT,TERM")
 BAD_LOG_MARKERS = ("Traceback", "Fatal Python error", "Segmentation fault")
 """Log text that makes an exit bad even with the right status."""
 RUN_LANDING = Path(__file__).resolve().parent.parent / "run_landing.py"
-EXIT_WAIT_S = 20.0
+EXIT_WAIT_S = 60.0
 """Wall seconds a signalled process gets to exit before the cycle calls it hung (and kills it)."""
 
 
@@ -99,9 +99,12 @@ def graph_cycle(
     max_delay: float,
     hold: bool = True,
     record_script: Path = RECORD_SCRIPT,
+    from_ready: bool = False,
 ) -> list[Outcome]:
     """Start the four graph processes and signal each at a random moment; the outcome of each.
 
+    The moment is drawn from [0, ``max_delay``] s after the process started or, with ``from_ready``,
+    after its first log line (each node logs once it is constructed, the recorder once it records).
     ``hold=False`` starts them without ``NodeProcess.hold_stop_signals`` and ``record_script`` may name
     another checkout's recorder: how the code before ``ebrake_sim.shutdown`` is measured.
     """
@@ -129,13 +132,22 @@ def graph_cycle(
         ((rng.uniform(0.0, max_delay), rng.choice(PATTERNS), rng.uniform(0.0, 0.4), p) for p in procs),
         key=lambda item: item[0],
     )
-    started = time.monotonic()
     for proc in procs:
         proc.start()
+    started = time.monotonic()
     try:
-        for delay, pattern, gap, proc in plan:
-            time.sleep(max(0.0, started + delay - time.monotonic()))
-            _send(proc, pattern, gap)
+        zero: dict[int, float] = {} if from_ready else {id(p): started for p in procs}
+        waiting = list(plan)
+        while waiting:
+            now = time.monotonic()
+            for item in list(waiting):
+                delay, pattern, gap, proc = item
+                if id(proc) not in zero and (proc.returncode is not None or proc.log_tail(1) or now > started + 120):
+                    zero[id(proc)] = now
+                if id(proc) in zero and now >= zero[id(proc)] + delay:
+                    _send(proc, pattern, gap)
+                    waiting.remove(item)
+            time.sleep(0.005)
         return [_judge(proc, pattern, delay, (0,)) for delay, pattern, _, proc in plan]
     finally:
         for proc in procs:
@@ -157,13 +169,13 @@ def orchestrator_cycle(env: Mapping[str, str], workdir: Path, rng: random.Random
     finally:
         proc.stop(grace=1.0)
     # The orchestrator's nodes live in sessions of their own: none may outlive it.
-    left = _nodes_left(out / "logs")
+    left = nodes_left(out / "logs")
     if left:
         outcome.problems.append(f"nodes left alive: {left}")
     return [outcome]
 
 
-def _nodes_left(log_dir: Path) -> list[str]:
+def nodes_left(log_dir: Path) -> list[str]:
     """Processes still running that write a log under ``log_dir`` (the orchestrator's children); killed."""
     left = []
     for proc_dir in Path("/proc").iterdir():

@@ -265,10 +265,12 @@ def test_latched_must_name_a_typed_topic():
 
 
 def test_recorder_refuses_to_overwrite_a_bag(ros_env, launcher, tmp_path):
+    """An existing --out is a wrong argument: one line, status 2, before ROS starts."""
     (tmp_path / "bag").mkdir()
     recorder = launcher.add(recorder_process(tmp_path / "bag", ros_env, log_path=tmp_path / "recorder.log")).start()
-    assert recorder.wait(30) == 1
+    assert recorder.wait(30) == 2
     assert "exists" in recorder.log_tail()
+    assert "Traceback" not in recorder.log_tail()
 
 
 @pytest.mark.parametrize(

@@ -65,9 +65,10 @@ MODES = ("lockstep", "wall_clock")
 COMMAND_TOPIC = "/brake_command"
 QOS_DEPTH = 1000
 """History of every topic: lockstep needs one message per step in flight, the margin covers bursts."""
-STATUS_ACK_TIMEOUT_S = 0.5
-"""How long the final status may take to be acknowledged by subscribers before exit, s (a bounded
-linger for retransmissions; Fast DDS acknowledges the last samples only at its next heartbeat)."""
+END_ACK_TIMEOUT_S = 5.0
+"""How long the end of the roll may take to be acknowledged by the reliable subscribers of every topic
+before exit, wall s: a bounded linger for a reader that is behind (a recorder in its commit) and for
+retransmissions (Fast DDS acknowledges the last samples only at its next heartbeat)."""
 SERVICE_EVERY = 256
 """Steps between two turns of the executor (parameter services, graph events) during the roll."""
 STATUS_EVERY = 100
@@ -402,6 +403,25 @@ class SimNode(Node):
         self._waiter.destroy()
         super().destroy_node()
 
+    def _await_acknowledged(self) -> None:
+        """Linger (bounded) until every reliable subscriber of every topic has acknowledged the whole roll.
+
+        A subscriber briefly behind would otherwise lose the end of the roll when the process exits;
+        what is still unacknowledged after ``END_ACK_TIMEOUT_S`` is named in the log.
+        """
+        deadline = time.monotonic() + END_ACK_TIMEOUT_S
+        publishers = (self._pub_speed, self._pub_wheels, self._pub_truth, self._pub_clock, self._pub_status)
+        late = []
+        for pub in publishers:
+            left = max(deadline - time.monotonic(), 0.0)
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                late.append(pub.topic_name)
+        if late:
+            self.get_logger().warning(
+                f"end of the roll not acknowledged by every subscriber within {END_ACK_TIMEOUT_S} s on"
+                f" {', '.join(late)} (a reader gone or far behind: it may miss the last steps)"
+            )
+
     def run(self) -> int:
         """Simulate the roll to its end; returns the process exit status."""
         if not self._wait_for_graph():
@@ -425,7 +445,7 @@ class SimNode(Node):
         plant = self.plant
         state = SimStatus.STATE_FINISHED if plant.reason == REASON_STOPPED else SimStatus.STATE_ABORTED
         self._publish_step(state)
-        self._pub_status.wait_for_all_acked(Duration(seconds=STATUS_ACK_TIMEOUT_S))
+        self._await_acknowledged()
         steps = plant.step_index
         self.get_logger().info(
             f"roll ended ({plant.reason}) at step {steps}, t = {plant.time:.3f} s, x = {plant.position:.2f} m;"
