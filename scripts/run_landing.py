@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
             stop.raise_pending()
             return _run(parse_args(argv))
         except Interrupted as exc:
-            print(f"run_landing: {exc}; every node was stopped", file=sys.stderr)
+            print(f"run_landing: interrupted ({exc}); every node was stopped", file=sys.stderr)
             return EXIT_INTERRUPTED
 
 

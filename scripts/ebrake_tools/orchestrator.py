@@ -14,6 +14,7 @@ a node, set parameters); a node a hook stops on purpose is not a failure of the 
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -65,6 +66,9 @@ class NodeFailedError(RuntimeError):
     def __init__(self, node: str, detail: str, log_tail: str = "") -> None:
         super().__init__(f"node {node!r} failed: {detail}" + (f"\n--- {node} log ---\n{log_tail}" if log_tail else ""))
         self.node = node
+        self.detail = detail
+        self.detected_at = time.monotonic()
+        """``time.monotonic()`` when the failure was seen (stopping the other nodes comes after)."""
 
 
 @dataclass(frozen=True)
@@ -359,6 +363,10 @@ def run_graph(config: GraphRunConfig) -> GraphRunResult:
         executor.add_node(node)
         try:
             return _run(config, group, env, node, executor, bag)
+        except NodeFailedError as exc:
+            # Said at once: stopping the others can take seconds (a node still importing finishes first).
+            print(f"orchestrator: node {exc.node!r} failed: {exc.detail}; stopping the others", file=sys.stderr)
+            raise
         finally:
             executor.shutdown()
             node.destroy_node()
