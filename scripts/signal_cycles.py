@@ -23,7 +23,7 @@ from collections import Counter
 from pathlib import Path
 
 from ebrake_tools.domain import reserve_domain_id
-from ebrake_tools.interrupts import StopOnSignals
+from ebrake_tools.interrupts import EXIT_INTERRUPTED, Interrupted, StopOnSignals
 from ebrake_tools.recorder import RECORD_SCRIPT
 from ebrake_tools.signal_cycles import graph_cycle, orchestrator_cycle
 
@@ -50,6 +50,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    try:
+        return _cycles(args)
+    except Interrupted as exc:
+        print(f"signal_cycles: interrupted ({exc}); the processes of the current cycle were stopped", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _cycles(args: argparse.Namespace) -> int:
     rng = random.Random(args.seed)
     outcomes = []
     started = time.monotonic()
