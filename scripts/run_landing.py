@@ -176,6 +176,7 @@ def _run(args: argparse.Namespace) -> int:
         run = run_graph(config)
     except NodeFailedError as exc:
         print(f"run_landing: {exc}", file=sys.stderr)
+        _report_failed_run(args, out, exc)
         return 1
     status = run.final_status
     info = {
@@ -202,6 +203,23 @@ def _run(args: argparse.Namespace) -> int:
     if run.missing:
         print(f"run_landing: the bag misses messages the simulator published: {run.missing}", file=sys.stderr)
     return 0
+
+
+def _report_failed_run(args: argparse.Namespace, out: Path, failure: Exception) -> None:
+    """Write the report of what a failed run recorded, saying that it failed; a bag that cannot be read is said."""
+    bag = out / "bag"
+    if args.no_record or not bag.is_dir():
+        return
+    from ebrake_tools.bag_result import result_from_bag
+    from ebrake_tools.report import write_report
+
+    try:
+        result = result_from_bag(bag, args.policy, args.scenario, args.seed)
+        write_report(result, out, {"mode": args.mode, "failed": str(failure).splitlines()[0]})
+    except Exception as exc:  # noqa: BLE001 - whatever a partial bag lacks, the failure itself was already said
+        print(f"run_landing: no report: the bag of the failed run could not be read ({exc})", file=sys.stderr)
+        return
+    print(f"report of the failed run (what was recorded): {out / 'report.md'}", file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -25,12 +25,15 @@ def _by_step(fields: dict[str, np.ndarray], steps: np.ndarray) -> dict[str, np.n
 
 
 def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> EstimateHistory:
-    ticks = np.unique(fields["step"])
+    # A run that ended early (a node failed) can hold estimates of steps past its last ground truth: not on the roll.
+    ticks = np.array([k for k in np.unique(fields["step"]) if int(k) in step_time], dtype=fields["step"].dtype)
     shape = (len(ticks), 2)
     history = {name: np.full(shape, np.nan) for name in ("stamp", "optimal_slip", "sigma", "normalized_sigma")}
     status = np.full(shape, -1, dtype=int)
     row_of = {int(k): i for i, k in enumerate(ticks)}
     for j in range(len(fields["step"])):
+        if int(fields["step"][j]) not in row_of:
+            continue
         row, wheel = row_of[int(fields["step"][j])], int(fields["wheel"][j])
         history["stamp"][row, wheel] = fields["header.stamp"][j]
         history["optimal_slip"][row, wheel] = fields["optimal_slip"][j]

@@ -4,11 +4,16 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from contextlib import suppress
+from pathlib import Path
 
 from ebrake_tools.bag import acknowledged_counts
 from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
+from ebrake_tools.processes import wait_until
+from ebrake_tools.signal_cycles import RUN_LANDING
 
 SHORT_ROLL = {"max_time": 0.6}
 """Sim parameters of a short roll (600 steps at 1 kHz)."""
@@ -110,3 +115,44 @@ def test_the_bag_ends_with_every_step_when_the_recorder_is_behind_at_the_end(tmp
     assert run.missing == {}, run.missing
     counts = acknowledged_counts(run.bag)
     assert all(counts[t] == run.final_status.step + 1 for t in ("/ground_truth", "/wheel_states")), counts
+
+
+def _pid_of(executable: str, log_dir: Path) -> int | None:
+    """The running process of ``executable`` whose output goes to a log under ``log_dir``."""
+    for proc_dir in Path("/proc").iterdir():
+        if not proc_dir.name.isdigit():
+            continue
+        try:
+            cmdline = (proc_dir / "cmdline").read_bytes().decode(errors="replace")
+            logs = {os.readlink(fd) for fd in (proc_dir / "fd").iterdir()}
+        except OSError:
+            continue
+        if executable in cmdline and any(t.startswith(str(log_dir.resolve())) for t in logs):
+            return int(proc_dir.name)
+    return None
+
+
+def test_a_run_that_fails_mid_roll_still_gets_its_report(tmp_path):
+    out = tmp_path / "run"
+    argv = [sys.executable, str(RUN_LANDING), "--scenario", "Dry", "--policy", "fixed", "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+
+        def rolling() -> bool:
+            bag = out / "bag"
+            return (bag / "metadata.yaml").exists() and acknowledged_counts(bag).get("/ground_truth", 0) > 200
+
+        assert wait_until(lambda: rolling() or proc.poll() is not None, 180.0)
+        pid = _pid_of("controller_node", out / "logs")
+        if pid is None:
+            proc.kill()
+            raise AssertionError(f"no controller to kill mid-roll: {proc.communicate()[1][-3000:]}")
+        os.kill(pid, signal.SIGKILL)
+        _, stderr = proc.communicate(timeout=180)
+    finally:
+        proc.kill()
+    assert proc.returncode == 1, stderr[-2000:]
+    assert "node 'controller' failed" in stderr
+    assert (out / "report.md").exists(), stderr[-3000:]
+    report = (out / "report.md").read_text()
+    assert "failed" in report and "controller" in report
