@@ -51,6 +51,16 @@ def test_a_stop_during_the_imports_ends_the_node_with_status_0(ros_env, launcher
     assert "Traceback" not in node.log_tail()
 
 
+def test_sighup_stops_a_running_node_like_sigterm(ros_env, launcher, tmp_path):
+    node = launcher.add(
+        _node("controller", "ebrake_controller", "controller_node", ros_env, tmp_path / "c.log").start()
+    )
+    assert wait_until(lambda: "policy" in node.log_tail(), 60.0), node.log_tail()
+    node.process.send_signal(signal.SIGHUP)
+    assert node.wait(30) == 0, node.log_tail()
+    assert "Traceback" not in node.log_tail()
+
+
 @pytest.mark.parametrize("gap", [0.0, 0.05, 0.3])
 def test_double_sigint_while_the_node_stops_exits_0(ros_env, launcher, tmp_path, gap):
     """The second Ctrl-C of ``ros2 launch`` lands in ``destroy_node`` or in the interpreter's exit."""

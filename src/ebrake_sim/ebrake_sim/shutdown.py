@@ -82,3 +82,6 @@ class StopSignals:
 
     def _note(self, signum: int, _frame: FrameType | None) -> None:
         self.received.append(signum)
+        if signum == signal.SIGHUP:
+            # rclpy handles SIGINT and SIGTERM only: a closed terminal stops the node the way SIGTERM does.
+            signal.raise_signal(signal.SIGTERM)
