@@ -14,7 +14,7 @@ exit status 2.
 
 Example::
 
-    python scripts/run_landing.py --scenario DSW --policy mlp
+    python scripts/run_landing.py --scenario DSW --policy mlp --actuator fast
 """
 
 from __future__ import annotations
@@ -29,6 +29,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from ebrake_controller.setpoint import POLICIES
+from ebrake_sim.actuator import load_actuator
+from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, actuator_label
 from ebrake_sim.runway import load_scenario
 from ebrake_tools.interrupts import EXIT_INTERRUPTED, Interrupted, StopOnSignals
 
@@ -68,6 +70,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = _OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="DSW", help="scenario name (e.g. DSW) or YAML path")
     parser.add_argument("--policy", default="mlp", choices=POLICIES, help="controller set-point policy")
+    parser.add_argument(
+        "--actuator",
+        default="",
+        choices=["", *ACTUATOR_PRESETS],
+        help="brake actuator preset; default: the scenario file's, else the aircraft file's",
+    )
     parser.add_argument("--seed", type=_seed, default=0, help="seed of sensor noise and MC dropout (>= 0)")
     parser.add_argument("--mode", default="lockstep", choices=MODES)
     parser.add_argument(
@@ -78,9 +86,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--timeout", type=_positive, default=600.0, help="wall-clock bound of the run, s")
     args = parser.parse_args(argv)
     try:
-        load_scenario(args.scenario)
+        scenario = load_scenario(args.scenario)
     except (ValueError, FileNotFoundError, OSError) as exc:
         parser.error(f"--scenario: {exc}")
+    args.actuator_label = args.actuator or scenario.actuator or actuator_label(load_actuator())
     if args.out is not None:
         problem = _out_problem(args.out, args.overwrite)
         if problem:
@@ -166,6 +175,7 @@ def _run(args: argparse.Namespace) -> int:
         scenario=args.scenario,
         out_dir=out,
         policy=args.policy,
+        actuator=args.actuator,
         seed=args.seed,
         mode=args.mode,
         timeout=args.timeout,
@@ -178,6 +188,7 @@ def _run(args: argparse.Namespace) -> int:
         print(f"run_landing: {exc}", file=sys.stderr)
         _report_failed_run(args, out, exc)
         return 1
+    actuator = args.actuator_label
     status = run.final_status
     info = {
         "mode": args.mode,
@@ -191,14 +202,15 @@ def _run(args: argparse.Namespace) -> int:
         "missing_from_bag": ", ".join(f"{t} {n}" for t, n in run.missing.items()) or "none",
     }
     if run.bag is None:
-        print(json.dumps({"scenario": args.scenario, "policy": args.policy, **info}, indent=2))
+        print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator, **info}, indent=2))
         return 0
     from ebrake_tools.bag_result import result_from_bag
-    from ebrake_tools.report import write_report
+    from ebrake_tools.report import strict_json, write_report
 
-    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed)
+    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed, actuator)
     metrics = write_report(result, out, info)
-    print(json.dumps({"scenario": args.scenario, "policy": args.policy, **metrics.as_dict(), **info}, indent=2))
+    print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator,
+                      **strict_json(metrics.as_dict()), **info}, indent=2))  # fmt: skip
     print(f"report: {out / 'report.md'}")
     if run.missing:
         print(f"run_landing: the bag misses messages the simulator published: {run.missing}", file=sys.stderr)
@@ -214,7 +226,7 @@ def _report_failed_run(args: argparse.Namespace, out: Path, failure: Exception) 
     from ebrake_tools.report import write_report
 
     try:
-        result = result_from_bag(bag, args.policy, args.scenario, args.seed)
+        result = result_from_bag(bag, args.policy, args.scenario, args.seed, args.actuator_label)
         write_report(result, out, {"mode": args.mode, "failed": str(failure).splitlines()[0]})
     except Exception as exc:  # noqa: BLE001 - whatever a partial bag lacks, the failure itself was already said
         print(f"run_landing: no report: the bag of the failed run could not be read ({exc})", file=sys.stderr)
