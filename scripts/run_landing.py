@@ -222,6 +222,11 @@ def _report_failed_run(args: argparse.Namespace, out: Path, failure: Exception) 
     bag = out / "bag"
     if args.no_record or not bag.is_dir():
         return
+    from ebrake_tools.bag import acknowledged_counts
+
+    if not acknowledged_counts(bag).get("/ground_truth", 0):
+        print("run_landing: no report: the failed run recorded no plant step", file=sys.stderr)
+        return
     from ebrake_tools.bag_result import result_from_bag
     from ebrake_tools.report import write_report
 

@@ -38,6 +38,7 @@ without a ``KeyboardInterrupt`` traceback.
 from __future__ import annotations
 
 import signal
+import sys
 from types import FrameType
 
 from rclpy.signals import uninstall_signal_handlers
@@ -65,6 +66,7 @@ class StopSignals:
         """
         for sig in STOP_SIGNALS:
             signal.signal(sig, self._note)
+        sys.unraisablehook = self._unraisable
         signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
         return self
 
@@ -79,6 +81,14 @@ class StopSignals:
         uninstall_signal_handlers()
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
+
+    def _unraisable(self, info: sys.UnraisableHookArgs) -> None:
+        # A stop can shut the context down while rclpy builds an object (an executor); that object's
+        # finalizer then fails on the missing parts. After a stop that is one line, not a traceback.
+        if not self.requested:
+            sys.__unraisablehook__(info)
+            return
+        print(f"ignored while stopping: {info.exc_type.__name__} in {info.object!r}: {info.exc_value}", file=sys.stderr)
 
     def _note(self, signum: int, _frame: FrameType | None) -> None:
         self.received.append(signum)
