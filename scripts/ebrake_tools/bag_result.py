@@ -27,7 +27,9 @@ def _by_step(fields: dict[str, np.ndarray], steps: np.ndarray) -> dict[str, np.n
 def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> EstimateHistory:
     ticks = np.unique(fields["step"])
     shape = (len(ticks), 2)
-    history = {name: np.full(shape, np.nan) for name in ("stamp", "optimal_slip", "sigma", "normalized_sigma")}
+    names = ("stamp", "optimal_slip", "sigma", "normalized_sigma", "ood_score")
+    history = {name: np.full(shape, np.nan) for name in names}
+    flagged = np.zeros(shape, dtype=bool)
     status = np.full(shape, -1, dtype=int)
     row_of = {int(k): i for i, k in enumerate(ticks)}
     for j in range(len(fields["step"])):
@@ -36,6 +38,8 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
         history["optimal_slip"][row, wheel] = fields["optimal_slip"][j]
         history["sigma"][row, wheel] = fields["sigma"][j]
         history["normalized_sigma"][row, wheel] = fields["normalized_sigma"][j]
+        history["ood_score"][row, wheel] = fields["ood_score"][j]
+        flagged[row, wheel] = bool(fields["out_of_distribution"][j])
         status[row, wheel] = fields["status"][j]
     return EstimateHistory(
         step=ticks.astype(int),
@@ -45,6 +49,8 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
         sigma=history["sigma"],
         normalized_sigma=history["normalized_sigma"],
         status=status,
+        ood_score=history["ood_score"],
+        out_of_distribution=flagged,
     )
 
 

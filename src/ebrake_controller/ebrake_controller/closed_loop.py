@@ -50,6 +50,10 @@ class EstimateHistory:
         MC-dropout mean of lambda*, its sigma and sigma / mean, 1 (NaN when not formed).
     status : ndarray of int
         STATUS_* per wheel.
+    ood_score : ndarray
+        Out-of-distribution measure per wheel, 1 (0 when not formed; flagged when >= 1).
+    out_of_distribution : ndarray of bool
+        ``ood_score >= 1`` per wheel.
     """
 
     step: np.ndarray
@@ -59,6 +63,8 @@ class EstimateHistory:
     sigma: np.ndarray
     normalized_sigma: np.ndarray
     status: np.ndarray
+    ood_score: np.ndarray
+    out_of_distribution: np.ndarray
 
     def __len__(self) -> int:
         return len(self.step)
@@ -176,7 +182,8 @@ def run_closed_loop(
             left, right = estimates
             ticks.append((m.step, m.time, left.time, right.time, left.optimal_slip, right.optimal_slip,
                           left.sigma, right.sigma, left.normalized_sigma, right.normalized_sigma,
-                          left.status, right.status))  # fmt: skip
+                          left.status, right.status, left.ood_score, right.ood_score,
+                          left.out_of_distribution, right.out_of_distribution))  # fmt: skip
         truth = plant.truth().optimal_slip if oracle else None
         out = controller.command(m, estimates, truth)
         decided.append((*out.slip_setpoint, *out.mode, *out.limiting, out.pilot_demand, *out.slip))
@@ -189,7 +196,7 @@ def run_closed_loop(
     table = np.array(decided, dtype=float)
     history = None
     if estimator is not None:
-        t = np.array(ticks, dtype=float).reshape(-1, 12)
+        t = np.array(ticks, dtype=float).reshape(-1, 16)
         history = EstimateHistory(
             step=t[:, 0].astype(int),
             time=t[:, 1],
@@ -198,6 +205,8 @@ def run_closed_loop(
             sigma=t[:, 6:8],
             normalized_sigma=t[:, 8:10],
             status=t[:, 10:12].astype(int),
+            ood_score=t[:, 12:14],
+            out_of_distribution=t[:, 14:16].astype(bool),
         )
     return ClosedLoopResult(
         landing=landing,

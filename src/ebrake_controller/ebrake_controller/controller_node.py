@@ -369,11 +369,23 @@ class ControllerNode(Node):
                 problem = ("sigma", msg.sigma, "not a finite slip deviation in [0, 1]")
             elif not 0.0 <= msg.normalized_sigma < math.inf:
                 problem = ("normalized_sigma", msg.normalized_sigma, "not a finite number >= 0")
+            elif not 0.0 <= msg.ood_score < math.inf:
+                problem = ("ood_score", msg.ood_score, "not a finite number >= 0")
         if problem is not None:
             guard.reject(ESTIMATES, problem[0], problem[1], f"wheel {wheel}: {problem[2]}", k)
             est = SlipEstimate(k, tick_time, wheel, math.nan, math.nan, math.nan, STATUS_INVALID)
         else:
-            est = SlipEstimate(k, stamp, wheel, msg.optimal_slip, msg.sigma, msg.normalized_sigma, status)
+            est = SlipEstimate(
+                k,
+                stamp,
+                wheel,
+                msg.optimal_slip,
+                msg.sigma,
+                msg.normalized_sigma,
+                status,
+                ood_score=msg.ood_score,
+                out_of_distribution=msg.out_of_distribution,
+            )
             self._newest_stamp[wheel] = max(self._newest_stamp[wheel], stamp)
         self._estimates.append(est)
         self._newest_tick[wheel] = k

@@ -1,17 +1,22 @@
-"""Predictive uncertainty of the MLP (eqs. 11-12): MC dropout, observation noise Sigma, recalibration."""
+"""Predictive uncertainty of the MLP (eqs. 11-12): MC dropout, observation noise Sigma, recalibration.
+
+:class:`Calibration` is on the estimator node's runtime path, which must not load torch or scipy; the
+fits and the plain-torch MC-dropout reference import them when called.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike
-from scipy import optimize
 
-from ebrake_estimator.metrics import z_score
-from ebrake_estimator.model import SlipMLP
+if TYPE_CHECKING:
+    import torch
+
+    from ebrake_estimator.model import SlipMLP
 
 SIGMA_FLOOR = 1e-8
 """Smallest observation-noise variance Sigma accepted, slip^2 (a std of 1e-4 in slip)."""
@@ -107,7 +112,6 @@ class Calibration:
         return np.sqrt(self.variance(mc_variance, slip))
 
 
-@torch.no_grad()
 def mc_dropout(
     model: SlipMLP, x: np.ndarray | torch.Tensor, samples: int = 500, batch_size: int = 512, seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -135,12 +139,14 @@ def mc_dropout(
     mean, variance : np.ndarray
         float64 (N,), slip and slip^2.
     """
+    import torch
+
     if samples < 2:
         raise ValueError(f"samples must be >= 2, got {samples}")
     was_training = model.training
     xt = torch.as_tensor(x, dtype=torch.float32)
     means, variances = [], []
-    with torch.random.fork_rng(devices=[]):
+    with torch.no_grad(), torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         model.train()
         for i in range(0, xt.shape[0], batch_size):
@@ -175,6 +181,8 @@ def fit_max_likelihood(
     input dependence of MC dropout while letting the data set how much of the
     error it explains (s) and how much is input-independent (Sigma).
     """
+    from scipy import optimize
+
     m, v, t = (np.asarray(a, dtype=float) for a in (mean, mc_variance, truth))
     e2 = (t - m) ** 2
     start = residual_sigma(m, v, t, floor)
@@ -206,6 +214,8 @@ def conformal_rescale(
     than Gaussian (large at low slip), so the maximum-likelihood variance alone
     under-covers.
     """
+    from ebrake_estimator.metrics import z_score
+
     m, t = np.asarray(mean, dtype=float), np.asarray(truth, dtype=float)
     score = np.abs(t - m) / calibration.std(mc_variance)
     n = score.size
@@ -244,6 +254,8 @@ def conformal_bands(
         When a band holds too few windows for the quantile (fewer than
         level / (1 - level), 19 at 0.95); the message names the band.
     """
+    from ebrake_estimator.metrics import z_score
+
     base = Calibration(calibration.sigma_obs, calibration.mc_scale, calibration.method)
     m, t, s = (np.asarray(a, dtype=float) for a in (mean, truth, slip))
     score = np.abs(t - m) / base.std(mc_variance)

@@ -101,6 +101,154 @@ def curve_with_optimal_slip(lam_star: float) -> Burckhardt:
     return path_curve(0.5 * (lo + hi))
 
 
+EXCLUDED_ROADS: tuple[tuple[str, float, float, float], ...] = (
+    ("asphalt_dry", 1.2801, 23.99, 0.52),
+    ("asphalt_wet", 0.857, 33.822, 0.347),
+    ("concrete_dry", 1.1973, 25.168, 0.5373),
+    ("cobblestone_dry", 1.3713, 6.4565, 0.6691),
+    ("cobblestone_wet", 0.4004, 33.708, 0.1204),
+    ("snow", 0.1946, 94.129, 0.0646),
+)
+"""Roads of the standard Burckhardt table (Kiencke & Nielsen) kept out of the cube's curves, (name, b1, b2, b3).
+
+Decimal settings, so they go into the provenance hash as written; ``ebrake_sim.friction.TABLE_ROADS`` holds
+the same roads (a test keeps the two equal). Ice (b3 = 0) has no interior peak and no lambda*, so it is
+not a training target and needs no hole: it is an out-of-distribution probe of the evaluation.
+"""
+
+
+def physical_curve(peak_friction: float, optimal_slip: float, shape: float) -> Burckhardt:
+    """The Burckhardt curve with peak friction mu*, optimal slip lambda* and shape x = b2 lambda*.
+
+    From d mu / d lambda = 0 at lambda*: b3 = b1 b2 exp(-x), and mu* = b1 (1 - (1 + x) exp(-x)),
+    so b1 = mu* / (1 - (1 + x) exp(-x)), b2 = x / lambda*, b3 = b1 b2 exp(-x).
+
+    Parameters
+    ----------
+    peak_friction : float
+        mu*, dimensionless, > 0.
+    optimal_slip : float
+        lambda*, dimensionless, in (0, 1).
+    shape : float
+        x = b2 lambda* (how sharp the peak is), dimensionless, > 0.
+    """
+    if not (math.isfinite(peak_friction) and peak_friction > 0.0):
+        raise ValueError(f"peak_friction must be a finite number > 0, got {peak_friction!r}")
+    if not 0.0 < optimal_slip < 1.0:
+        raise ValueError(f"optimal_slip must be in (0, 1), got {optimal_slip!r}")
+    if not (math.isfinite(shape) and shape > 0.0):
+        raise ValueError(f"shape must be a finite number > 0, got {shape!r}")
+    b1 = peak_friction / (1.0 - (1.0 + shape) * math.exp(-shape))
+    b2 = shape / optimal_slip
+    return Burckhardt(b1, b2, b1 * b2 * math.exp(-shape))
+
+
+def physical_coordinates(curve: Burckhardt) -> tuple[float, float, float]:
+    """(mu*, lambda*, x = b2 lambda*) of a curve with an interior peak (the inverse of :func:`physical_curve`)."""
+    lam = curve.optimal_slip
+    return curve.peak_friction, lam, curve.b2 * lam
+
+
+@dataclass(frozen=True)
+class CubeConfig:
+    """Region of the friction cube the ``cube`` dataset draws its curves from.
+
+    Curves are drawn log-uniformly in the physical coordinates (mu*, lambda*, x = b2 lambda*) of
+    :func:`physical_curve` and kept only when valid: an interior peak in (0, 1) (true by
+    construction), friction when locked mu(1) at least ``locked_ratio_min`` of mu* (real tires
+    keep 0.5-0.9 of their peak when sliding; the table roads keep 0.6-0.8), and not within
+    ``exclusion_radius`` of an excluded road.
+
+    Parameters
+    ----------
+    peak_friction_min, peak_friction_max : float
+        Range of mu*, dimensionless, 0 < min < max.
+    optimal_slip_min, optimal_slip_max : float
+        Range of lambda*, dimensionless, 0 < min < max < 1.
+    shape_min, shape_max : float
+        Range of x = b2 lambda*, dimensionless, 0 < min < max (the table roads span 2.6-5.7).
+    locked_ratio_min : float
+        Smallest accepted mu(1) / mu*, in [0, 1).
+    excluded : tuple of (name, b1, b2, b3)
+        Curves around which no curve is drawn (the table roads of :data:`EXCLUDED_ROADS`).
+    exclusion_radius : float
+        Half-width of the hole around each excluded curve: a curve is dropped when all three of
+        |ln mu* - ln mu*_road|, |ln lambda* - ln lambda*_road|, |ln x - ln x_road| are below it, >= 0.
+    """
+
+    peak_friction_min: float = 0.1
+    peak_friction_max: float = 1.6
+    optimal_slip_min: float = 0.04
+    optimal_slip_max: float = 0.5
+    shape_min: float = 2.0
+    shape_max: float = 7.0
+    locked_ratio_min: float = 0.3
+    excluded: tuple[tuple[str, float, float, float], ...] = EXCLUDED_ROADS
+    exclusion_radius: float = 0.1
+
+    def __post_init__(self) -> None:
+        owner = "CubeConfig"
+        ranges = (
+            ("peak_friction_min", "peak_friction_max", math.inf),
+            ("optimal_slip_min", "optimal_slip_max", 1.0),
+            ("shape_min", "shape_max", math.inf),
+        )
+        for lo, hi, upper in ranges:
+            a, b = getattr(self, lo), getattr(self, hi)
+            if not (math.isfinite(a) and 0.0 < a < b < upper and math.isfinite(b)):
+                raise ValueError(f"{owner}.{lo} and .{hi} must satisfy 0 < min < max < {upper}, got {a!r}, {b!r}")
+        if not 0.0 <= self.locked_ratio_min < 1.0:
+            raise ValueError(f"{owner}.locked_ratio_min must be in [0, 1), got {self.locked_ratio_min!r}")
+        if not (math.isfinite(self.exclusion_radius) and self.exclusion_radius >= 0.0):
+            raise ValueError(f"{owner}.exclusion_radius must be a finite number >= 0, got {self.exclusion_radius!r}")
+        excluded = []
+        for entry in self.excluded:
+            try:
+                name, b1, b2, b3 = entry
+                curve = Burckhardt(float(b1), float(b2), float(b3))
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{owner}.excluded entries must be (name, b1, b2, b3), got {entry!r}: {exc}") from None
+            if curve.b3 <= 0.0:
+                raise ValueError(f"{owner}.excluded[{name!r}] has no interior peak (b3 = 0): nothing to exclude")
+            excluded.append((str(name), float(b1), float(b2), float(b3)))
+        # Stored artifacts hand back lists; keep the dataclass hashable and immutable.
+        object.__setattr__(self, "excluded", tuple(excluded))
+
+    def excluded_curves(self) -> dict[str, Burckhardt]:
+        """The excluded roads by name."""
+        return {name: Burckhardt(b1, b2, b3) for name, b1, b2, b3 in self.excluded}
+
+    def distance(self, coordinates: np.ndarray, curve: Burckhardt) -> np.ndarray:
+        """Chebyshev distance in log (mu*, lambda*, x) from the (M, 3) rows ``coordinates`` to ``curve``."""
+        centre = np.log(physical_coordinates(curve))
+        return np.abs(np.log(coordinates) - centre).max(axis=-1)
+
+    def valid(self, coordinates: np.ndarray) -> np.ndarray:
+        """Which of the (M, 3) (mu*, lambda*, x) rows are kept: plausible locked friction, outside every hole."""
+        mu_star, lam_star, shape = (coordinates[:, i] for i in range(3))
+        b1 = mu_star / (1.0 - (1.0 + shape) * np.exp(-shape))
+        b2 = shape / lam_star
+        b3 = b1 * b2 * np.exp(-shape)
+        locked = b1 * (1.0 - np.exp(-b2)) - b3
+        keep = locked >= self.locked_ratio_min * mu_star
+        for curve in self.excluded_curves().values():
+            keep &= self.distance(coordinates, curve) >= self.exclusion_radius
+        return keep
+
+    def draw(self, count: int, rng: np.random.Generator) -> np.ndarray:
+        """``count`` valid (mu*, lambda*, x) rows, log-uniform in the box, by rejection."""
+        lo = np.log([self.peak_friction_min, self.optimal_slip_min, self.shape_min])
+        hi = np.log([self.peak_friction_max, self.optimal_slip_max, self.shape_max])
+        kept: list[np.ndarray] = []
+        total = 0
+        while total < count:
+            batch = np.exp(rng.uniform(lo, hi, (max(2 * (count - total), 64), 3)))
+            batch = batch[self.valid(batch)]
+            kept.append(batch)
+            total += batch.shape[0]
+        return np.concatenate(kept)[:count]
+
+
 Split = Literal["train", "val", "test"]
 
 
@@ -148,6 +296,10 @@ class DatasetConfig:
         Range of the log-uniform slip width of a ``span`` window, 0 < min <= max <= 1.
     seed : int
         Seed of every random draw (curve offsets, noise, shuffles), >= 0.
+    cube : CubeConfig or None
+        When set, the curves are drawn over this region of the friction cube (``n_train``,
+        ``n_val``, ``n_test`` curves, in that order from one stream) instead of placed along the
+        path; ``lam_star_min``, ``lam_star_max`` and ``spread`` are then unused.
     """
 
     name: str = "paper"
@@ -167,8 +319,11 @@ class DatasetConfig:
     span_min: float = 0.0014
     span_max: float = 0.1
     seed: int = 0
+    cube: CubeConfig | None = None
 
     def __post_init__(self) -> None:
+        if isinstance(self.cube, dict):
+            object.__setattr__(self, "cube", CubeConfig(**self.cube))
         lo, hi = PATH_KNOTS[0].optimal_slip, PATH_KNOTS[-1].optimal_slip
         if not lo <= self.lam_star_min < hi:
             raise ValueError(f"DatasetConfig.lam_star_min must be in [{lo:.4f}, {hi:.4f}), got {self.lam_star_min}")
@@ -218,7 +373,11 @@ class DatasetConfig:
         Only decimal inputs go in (this config and :data:`PATH_RECIPE`), never derived
         floating-point values, so the hash is the same on every CPU.
         """
-        payload = {"config": asdict(self), "path": PATH_RECIPE}
+        config = asdict(self)
+        # Configurations without a cube hash as they did before the field existed.
+        if config["cube"] is None:
+            del config["cube"]
+        payload = {"config": config, "path": PATH_RECIPE}
         return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
 
 
@@ -234,12 +393,28 @@ DATASET_CONFIGS: dict[str, DatasetConfig] = {
         span_min=0.0014,
         span_max=0.1,
     ),
+    "cube": DatasetConfig(
+        name="cube",
+        n_train=2400,
+        n_val=300,
+        n_test=300,
+        sampler="span",
+        noise_mu=0.01,
+        noise_slip=0.001,
+        windows_per_curve=100,
+        slip_max=0.4,
+        span_min=0.0014,
+        span_max=0.1,
+        cube=CubeConfig(),
+    ),
 }
 """Named dataset configurations.
 
 ``paper``: section III-A, 24 training curves x 2 copies x 9,986 windows = 479,328.
 ``braking``: windows drawn from the slip range and widths the online estimator sees
 (see docs/estimator.md), with noise on both slip and friction.
+``cube``: the ``braking`` windows on 3,000 curves drawn over the friction cube (:class:`CubeConfig`),
+the table roads' neighbourhoods left out; 2,400 x 2 x 100 = 480,000 training windows.
 """
 
 
@@ -253,6 +428,8 @@ def curve_splits(config: DatasetConfig) -> dict[Split, list[tuple[int, Burckhard
     training curves. With ``spread > 0`` each curve then gets its own random
     offset in log-parameter space, drawn from ``(seed, curve id)``.
     """
+    if config.cube is not None:
+        return _cube_splits(config, config.cube)
     total = config.n_train + config.n_val + config.n_test
     held = config.n_val + config.n_test
     held_slots = np.round(np.linspace(1, total - 2, held)).astype(int)
@@ -278,6 +455,18 @@ def curve_splits(config: DatasetConfig) -> dict[Split, list[tuple[int, Burckhard
             offset = config.spread * rng.standard_normal(3)
             curve = Burckhardt(*(float(v) for v in np.exp(_log_params(curve) + offset)))
         splits[label].append((curve_id, curve))
+    return splits
+
+
+def _cube_splits(config: DatasetConfig, cube: CubeConfig) -> dict[Split, list[tuple[int, Burckhardt]]]:
+    counts = {"train": config.n_train, "val": config.n_val, "test": config.n_test}
+    rows = cube.draw(sum(counts.values()), np.random.default_rng([config.seed, 7]))
+    splits: dict[Split, list[tuple[int, Burckhardt]]] = {"train": [], "val": [], "test": []}
+    curve_id = 0
+    for split, count in counts.items():
+        for row in rows[curve_id : curve_id + count]:
+            splits[split].append((curve_id, physical_curve(*(float(v) for v in row))))  # type: ignore[index]
+            curve_id += 1
     return splits
 
 

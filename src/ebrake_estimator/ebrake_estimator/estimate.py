@@ -18,6 +18,8 @@ STATUS_STALE = 3
 """No valid (slip, friction) pair for longer than the stale time."""
 STATUS_INVALID = 4
 """The model's output was not a finite slip in (0, 1)."""
+OOD_FLAG = 1.0
+"""``ood_score`` at and above which an estimate is out of distribution."""
 USABLE_STATUSES = frozenset({STATUS_OK, STATUS_DEGRADED})
 """Statuses whose optimal slip may become a set point."""
 
@@ -42,6 +44,12 @@ class SlipEstimate:
         sigma / optimal_slip, 1.
     status : int
         One of the STATUS_* constants.
+    ood_score : float
+        Out-of-distribution measure of the window, 1: 0 inside the training distribution, flagged
+        when >= 1 (see docs/estimator.md, "Out-of-distribution measure"); 0 when no estimate is formed.
+    out_of_distribution : bool
+        ``ood_score >= 1``: the window lies outside what the estimator was trained on, so its
+        optimal slip and sigma should not be trusted.
     """
 
     step: int
@@ -51,3 +59,5 @@ class SlipEstimate:
     sigma: float
     normalized_sigma: float
     status: int
+    ood_score: float = 0.0
+    out_of_distribution: bool = False

@@ -26,15 +26,17 @@ from __future__ import annotations
 import bisect
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import torch
 from numpy.typing import ArrayLike
-from torch import nn
 
 from ebrake_estimator import mc_kernel
 from ebrake_estimator.calibration import band_scale, checked_bands
-from ebrake_estimator.model import SlipMLP
+from ebrake_estimator.mlp_weights import MlpWeights
+
+if TYPE_CHECKING:
+    from ebrake_estimator.model import SlipMLP
 
 _LEVELS = 1 << 16
 
@@ -135,56 +137,38 @@ class McDropoutPredictor:
 
     Parameters
     ----------
-    model : SlipMLP
-        Network whose ``body`` is [Linear, ReLU, Dropout] x layers and whose
-        ``head`` is a Linear to one output; its weights are copied (later
-        training does not affect the predictor).
+    model : MlpWeights or SlipMLP
+        The network's weights, or a SlipMLP whose ``body`` is [Linear, ReLU,
+        Dropout] x layers and whose ``head`` is a Linear to one output; its
+        weights are copied (later training does not affect the predictor).
     config : McDropoutConfig
         Passes, seed and the eq. (12) variance terms.
     """
 
-    def __init__(self, model: SlipMLP, config: McDropoutConfig = McDropoutConfig()) -> None:
+    def __init__(self, model: MlpWeights | SlipMLP, config: McDropoutConfig = McDropoutConfig()) -> None:
         self._config = config
-        blocks = list(model.body)
-        if len(blocks) < 3 or len(blocks) % 3:
-            raise ValueError(f"model.body must be [Linear, ReLU, Dropout] x layers, got {len(blocks)} modules")
-        linears: list[nn.Linear] = []
-        drops: list[float] = []
-        for i in range(0, len(blocks), 3):
-            linear, relu, drop = blocks[i : i + 3]
-            if not (isinstance(linear, nn.Linear) and isinstance(relu, nn.ReLU) and isinstance(drop, nn.Dropout)):
-                raise ValueError(f"model.body[{i}:{i + 3}] must be Linear, ReLU, Dropout")
-            linears.append(linear)
-            drops.append(float(drop.p))
-        if not isinstance(model.head, nn.Linear) or model.head.out_features != 1:
-            raise ValueError("model.head must be a Linear with one output")
-        linears.append(model.head)
-        hidden = linears[0].out_features
-        for i, linear in enumerate(linears[1:], start=1):
-            expected = (1 if linear is model.head else hidden, hidden)
-            if tuple(linear.weight.shape) != expected:
-                raise ValueError(
-                    f"Linear {i} must map {expected[1]} to {expected[0]} units, got {tuple(linear.weight.shape)}"
-                )
+        if not isinstance(model, MlpWeights):
+            # Only a torch model needs torch: the runtime path hands over MlpWeights from a .npz artifact.
+            from ebrake_estimator.model import mlp_weights
 
-        def array(t: torch.Tensor) -> np.ndarray:
-            # A copy: numpy would otherwise share the tensor's memory and follow later training.
-            return np.array(t.detach().cpu().numpy(), dtype=np.float64, copy=True)
-
+            model = mlp_weights(model)
+        weights = model
+        hidden = weights.hidden
         # Normalization folded into the first Linear, in float64 (about 1e-15 from exact, where torch's float32
         # is 1e-7): h1 = x @ W + c with W = W1^T / s and c = b1 - m @ W.
-        w1 = array(linears[0].weight).T / array(model.input_std)[:, None]
+        w1 = weights.weights[0].T / weights.input_std[:, None]
         self._w1 = np.ascontiguousarray(w1)
-        self._b1 = np.ascontiguousarray(array(linears[0].bias) - array(model.input_mean) @ w1)
+        self._b1 = np.ascontiguousarray(weights.biases[0] - weights.input_mean @ w1)
         self._inputs, self._hidden = self._w1.shape
         # Stochastic Linear k, scaled by 1 / keep of dropout k, bias in the last column; the head fills row 0.
+        drops = weights.dropout
         self._weights = np.zeros((len(drops), hidden, hidden + 1), dtype=np.float32)
         self._thresholds = np.empty(len(drops), dtype=np.uint16)
-        for k, (linear, p) in enumerate(zip(linears[1:], drops, strict=True)):
+        for k, (w, b, p) in enumerate(zip(weights.weights[1:], weights.biases[1:], drops, strict=True)):
             self._thresholds[k], scale = _dropout(p)
-            rows = linear.weight.shape[0]
-            self._weights[k, :rows, :hidden] = array(linear.weight) * scale
-            self._weights[k, :rows, hidden] = array(linear.bias)
+            rows = w.shape[0]
+            self._weights[k, :rows, :hidden] = w * scale
+            self._weights[k, :rows, hidden] = b
         self._state = mc_kernel.seed_state(config.seed)
         self._out = np.empty((1, config.samples), dtype=np.float32)
         self._kernel = mc_kernel.Kernel(

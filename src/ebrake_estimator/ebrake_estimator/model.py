@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
+
+from ebrake_estimator.mlp_weights import MlpWeights
 
 
 @dataclass(frozen=True)
@@ -74,3 +77,47 @@ class SlipMLP(nn.Module):
         """Optimal slip, shape (batch,), for raw windows ``x`` of shape (batch, 2 n)."""
         z = (x - self.input_mean) / self.input_std
         return self.head(self.body(z)).squeeze(-1)
+
+
+def mlp_weights(model: SlipMLP) -> MlpWeights:
+    """Copy of ``model``'s weights as numpy arrays (what the torch-free inference path runs).
+
+    Raises
+    ------
+    ValueError
+        When ``model.body`` is not [Linear, ReLU, Dropout] x layers of one width, or ``model.head`` is not a
+        Linear to one output.
+    """
+    blocks = list(model.body)
+    if len(blocks) < 3 or len(blocks) % 3:
+        raise ValueError(f"model.body must be [Linear, ReLU, Dropout] x layers, got {len(blocks)} modules")
+    linears: list[nn.Linear] = []
+    drops: list[float] = []
+    for i in range(0, len(blocks), 3):
+        linear, relu, drop = blocks[i : i + 3]
+        if not (isinstance(linear, nn.Linear) and isinstance(relu, nn.ReLU) and isinstance(drop, nn.Dropout)):
+            raise ValueError(f"model.body[{i}:{i + 3}] must be Linear, ReLU, Dropout")
+        linears.append(linear)
+        drops.append(float(drop.p))
+    if not isinstance(model.head, nn.Linear) or model.head.out_features != 1:
+        raise ValueError("model.head must be a Linear with one output")
+    linears.append(model.head)
+    hidden = linears[0].out_features
+    for i, linear in enumerate(linears[1:], start=1):
+        expected = (1 if linear is model.head else hidden, hidden)
+        if tuple(linear.weight.shape) != expected:
+            raise ValueError(
+                f"Linear {i} must map {expected[1]} to {expected[0]} units, got {tuple(linear.weight.shape)}"
+            )
+
+    def array(t: torch.Tensor) -> np.ndarray:
+        # A copy: numpy would otherwise share the tensor's memory and follow later training.
+        return np.array(t.detach().cpu().numpy(), dtype=np.float64, copy=True)
+
+    return MlpWeights(
+        input_mean=array(model.input_mean),
+        input_std=array(model.input_std),
+        weights=tuple(array(linear.weight) for linear in linears),
+        biases=tuple(array(linear.bias) for linear in linears),
+        dropout=tuple(drops),
+    )
