@@ -65,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
         help="dropout p of the hidden layers; with several, one network each and the one with the lowest "
         "validation RMSE of the MC-dropout mean is kept (the paper selects p by cross-validation)",
     )
+    parser.add_argument("--hidden", type=int, default=MlpConfig.hidden, help="units per hidden layer")
     parser.add_argument("--output", type=Path, default=DEFAULT_ARTIFACT, help="artifact path")
     parser.add_argument("--samples", type=int, default=500, help="MC-dropout passes S for calibration and metrics")
     parser.add_argument("--eval-stride", type=int, default=10, help="use every k-th validation/test window for MC")
@@ -82,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         train_config = replace(train_config, epochs=args.epochs)
     if args.seed is not None:
         train_config = replace(train_config, seed=args.seed)
-    mlp_configs = [MlpConfig(window=data_config.window, dropout=p) for p in args.dropout]
+    mlp_configs = [MlpConfig(window=data_config.window, hidden=args.hidden, dropout=p) for p in args.dropout]
 
     start = time.perf_counter()
     splits = {split: build_split(data_config, split) for split in ("train", "val", "test")}

@@ -11,22 +11,17 @@ from typing import Any
 
 import torch
 
+from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.calibration import Calibration
 from ebrake_estimator.model import MlpConfig, SlipMLP
+
+__all__ = ["DEFAULT_ARTIFACT", "FORMAT", "FORMAT_VERSION", "ArtifactError", "SlipArtifact", "load_artifact",
+           "save_artifact"]  # fmt: skip
 
 FORMAT = "ebrake.slip_mlp"
 FORMAT_VERSION = 1
 DEFAULT_ARTIFACT = Path(__file__).resolve().parent.parent / "models" / "slip_mlp.pt"
 """The committed artifact in the source tree (``src/ebrake_estimator/models/slip_mlp.pt``)."""
-
-
-class ArtifactError(RuntimeError):
-    """A model artifact is missing, unreadable or incompatible; the message names the path and the problem."""
-
-    def __init__(self, path: str | Path, problem: str) -> None:
-        super().__init__(f"model artifact {path}: {problem}")
-        self.path = Path(path)
-        self.problem = problem
 
 
 @dataclass(frozen=True)

@@ -36,8 +36,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ebrake_estimator.artifact import ArtifactError
+from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.estimate import SlipEstimate
+from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
 from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.aircraft import load_aircraft
@@ -137,7 +138,7 @@ class EstimatorNode(Node):
             decimation=decimation, window=window, samples=samples, degraded_threshold=degraded, stale_time=stale
         )
         share = Path(get_package_share_directory("ebrake_estimator"))
-        path = Path(model_path) if model_path else share / "models" / "slip_mlp.pt"
+        path = Path(model_path) if model_path else share / "models" / DEFAULT_ESTIMATOR.name
         predictor = make_predictor(kind, path, samples=samples, window=window)
         self.pipeline = EstimatorPipeline(predictor, load_aircraft(aircraft_file or None), settings)
         # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.

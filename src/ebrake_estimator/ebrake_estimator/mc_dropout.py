@@ -106,6 +106,8 @@ class McEstimate:
         Mean slip of the window's pairs, dimensionless (what selects the band).
     samples : np.ndarray or None
         The S pass outputs (float32, a copy), when asked for.
+    ood_score : float
+        Out-of-distribution score, dimensionless (``ood.OodModel``; 0 when the predictor has none).
     """
 
     mean: float
@@ -113,17 +115,22 @@ class McEstimate:
     mc_variance: float
     window_slip: float
     samples: np.ndarray | None = None
+    ood_score: float = 0.0
 
 
 @dataclass(frozen=True)
 class McBatchEstimate:
-    """MC-dropout predictions for B windows: arrays of shape (B,), ``samples`` (B, S) when asked for."""
+    """MC-dropout predictions for B windows: arrays of shape (B,), ``samples`` (B, S) when asked for.
+
+    ``ood_score`` (B,) is None when the predictor has no out-of-distribution model.
+    """
 
     mean: np.ndarray
     sigma: np.ndarray
     mc_variance: np.ndarray
     window_slip: np.ndarray
     samples: np.ndarray | None = None
+    ood_score: np.ndarray | None = None
 
 
 def _dropout(p: float) -> tuple[np.uint16, float]:

@@ -26,9 +26,11 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ebrake_estimator.artifact import DEFAULT_ARTIFACT, load_artifact
+from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.baseline import BaselinePredictor
+from ebrake_estimator.ensemble import EnsemblePredictor
 from ebrake_estimator.estimate import (
+    OOD_FLAG,
     STATUS_DEGRADED,
     STATUS_INVALID,
     STATUS_OK,
@@ -36,7 +38,8 @@ from ebrake_estimator.estimate import (
     STATUS_WARMING_UP,
     SlipEstimate,
 )
-from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
+from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR, load_estimator_artifact
+from ebrake_estimator.mc_dropout import McDropoutPredictor
 from ebrake_estimator.reconstruction import ReconstructionConfig, WheelDynamics, WheelReconstructor
 from ebrake_estimator.rls import RlsPredictor
 from ebrake_estimator.window import SlipWindow
@@ -90,29 +93,36 @@ class EstimatorSettings:
                 raise ValueError(f"{owner}.{name} must be a finite number > 0{unit}, got {value!r}")
 
 
-def load_predictor(path: str | Path = DEFAULT_ARTIFACT, samples: int = 500, window: int = 15) -> McDropoutPredictor:
-    """MC-dropout predictor of a trained artifact, with the artifact's calibration of sigma.
+def load_predictor(path: str | Path = DEFAULT_ESTIMATOR, samples: int = 500, window: int = 15) -> EnsemblePredictor:
+    """Predictor of a trained artifact, with the artifact's calibration of sigma and its OOD model.
+
+    A runtime ``.npz`` artifact (:mod:`ebrake_estimator.estimator_artifact`) loads without torch; a
+    training ``.pt`` artifact (:mod:`ebrake_estimator.artifact`, one network, no OOD model) needs torch.
 
     Raises
     ------
-    ebrake_estimator.artifact.ArtifactError
+    ebrake_estimator.artifact_error.ArtifactError
         Missing, unreadable or incompatible artifact.
     """
-    artifact = load_artifact(path, expected_window=window)
-    cal = artifact.calibration
-    config = McDropoutConfig(
-        samples=samples,
-        observation_variance=cal.sigma_obs,
-        variance_scale=cal.mc_scale,
-        slip_edges=cal.slip_edges,
-        band_scales=cal.band_scales,
-    )
-    return McDropoutPredictor(artifact.model, config)
+    path = Path(path)
+    if path.suffix == ".pt":
+        # Training artifacts are torch files; only this branch loads torch.
+        from ebrake_estimator.artifact import load_artifact
+        from ebrake_estimator.model import mlp_weights
+
+        legacy = load_artifact(path, expected_window=window)
+        return EnsemblePredictor([mlp_weights(legacy.model)], legacy.calibration, samples=samples)
+    artifact = load_estimator_artifact(path, expected_window=window)
+    if samples % len(artifact.members):
+        raise ArtifactError(
+            path, f"{len(artifact.members)} members cannot share S = {samples} passes evenly: choose a multiple"
+        )
+    return EnsemblePredictor(artifact.members, artifact.calibration, samples=samples, ood=artifact.ood)
 
 
 def make_predictor(
-    kind: str, path: str | Path = DEFAULT_ARTIFACT, samples: int = 500, window: int = 15
-) -> McDropoutPredictor | BaselinePredictor | RlsPredictor:
+    kind: str, path: str | Path = DEFAULT_ESTIMATOR, samples: int = 500, window: int = 15
+) -> EnsemblePredictor | BaselinePredictor | RlsPredictor:
     """The predictor of estimator ``kind`` (one of ``KINDS``); ``path`` is read for ``mlp`` only.
 
     Raises
@@ -136,8 +146,8 @@ class EstimatorPipeline:
 
     Parameters
     ----------
-    predictor : McDropoutPredictor, BaselinePredictor or RlsPredictor
-        The trained model's MC-dropout predictor (shared by the wheels), or a baseline.
+    predictor : EnsemblePredictor, McDropoutPredictor, BaselinePredictor or RlsPredictor
+        The trained model's predictor (shared by the wheels), or a baseline.
     wheel : WheelDynamics
         Wheel radius, inertia and load model for the reconstruction (an AircraftParams).
     settings : EstimatorSettings, optional
@@ -148,7 +158,7 @@ class EstimatorPipeline:
 
     def __init__(
         self,
-        predictor: McDropoutPredictor | RlsPredictor,
+        predictor: EnsemblePredictor | McDropoutPredictor | BaselinePredictor | RlsPredictor,
         wheel: WheelDynamics,
         settings: EstimatorSettings | None = None,
         reconstruction: ReconstructionConfig | None = None,
@@ -207,14 +217,16 @@ class EstimatorPipeline:
             return SlipEstimate(m.step, stamp, i, math.nan, math.nan, math.nan, STATUS_STALE)
         if not window.full:
             return SlipEstimate(m.step, stamp, i, math.nan, math.nan, math.nan, STATUS_WARMING_UP)
+        ood = 0.0
         if self._trackers is None:
             est = self.predictor.predict(window.array())
-            mean, sigma, degraded = est.mean, est.sigma, False
+            mean, sigma, degraded, ood = est.mean, est.sigma, False, est.ood_score
         else:
             fit = self._trackers[i].estimate()
             mean, sigma, degraded = fit.optimal_slip, fit.sigma, fit.status == STATUS_DEGRADED
+        flagged = bool(ood >= OOD_FLAG)
         if not (math.isfinite(mean) and math.isfinite(sigma) and 0.0 < mean < 1.0):
-            return SlipEstimate(m.step, stamp, i, mean, sigma, math.nan, STATUS_INVALID)
+            return SlipEstimate(m.step, stamp, i, mean, sigma, math.nan, STATUS_INVALID, ood, flagged)
         nu = sigma / mean
         status = STATUS_DEGRADED if degraded or nu > s.degraded_threshold else STATUS_OK
-        return SlipEstimate(m.step, stamp, i, mean, sigma, nu, status)
+        return SlipEstimate(m.step, stamp, i, mean, sigma, nu, status, ood, flagged)

@@ -1,0 +1,130 @@
+"""Out-of-distribution measure of a window: how far it lies from what the estimator was trained on.
+
+Two terms, each scaled so that 1 is the flag threshold, and the larger one is the score:
+
+- envelope: how far the window's pairs lie outside the band of friction that the training
+  curves span at each slip (the median over the window's pairs of the excess, in units of
+  ``mu_tolerance``), or beyond the largest training slip (in units of ``slip_tolerance``). It
+  needs no ensemble and catches a surface of another friction level (ice below the cube, a
+  locked wheel beyond the training slips).
+- disagreement (ensembles only): the spread of the members' means over the spread that the
+  validation windows of the same window-slip band reach at the ``quantile`` fitted there. Members
+  trained from different seeds agree where the data pinned them down and disagree elsewhere, an
+  epistemic signal that a single network's MC dropout does not give.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ebrake_estimator.calibration import band_scale, checked_bands
+
+
+@dataclass(frozen=True)
+class OodModel:
+    """Settings of the out-of-distribution score (0 in distribution, flagged when >= 1).
+
+    Parameters
+    ----------
+    slip_grid : tuple of float
+        Increasing slips, dimensionless, at which the envelope is tabulated (at least 2).
+    mu_low, mu_high : tuple of float
+        Smallest and largest training-curve friction at each grid slip (noise-free), dimensionless.
+    mu_tolerance : float
+        Friction excess beyond the envelope that scores 1, dimensionless, > 0.
+    slip_high : float
+        Largest slip of the training windows, dimensionless, in (0, 1].
+    slip_tolerance : float
+        Slip excess beyond ``slip_high`` that scores 1, dimensionless, > 0.
+    spread_edges : tuple of float
+        Window-slip band edges of the disagreement term (as ``calibration.SLIP_BAND_EDGES``).
+    spread_scales : tuple of float
+        Member spread, slip, that scores 1 in each band; empty: no disagreement term (one network).
+    """
+
+    slip_grid: tuple[float, ...]
+    mu_low: tuple[float, ...]
+    mu_high: tuple[float, ...]
+    mu_tolerance: float
+    slip_high: float
+    slip_tolerance: float
+    spread_edges: tuple[float, ...] = ()
+    spread_scales: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        owner = "OodModel"
+        grid, low, high = (tuple(float(v) for v in a) for a in (self.slip_grid, self.mu_low, self.mu_high))
+        if len(grid) < 2 or any(b <= a for a, b in zip(grid[:-1], grid[1:], strict=True)):
+            raise ValueError(f"{owner}.slip_grid must hold >= 2 strictly increasing slips, got {len(grid)} values")
+        if len(low) != len(grid) or len(high) != len(grid):
+            raise ValueError(f"{owner}.mu_low and .mu_high must have len(slip_grid) = {len(grid)} values")
+        if not all(math.isfinite(a) and math.isfinite(b) and a <= b for a, b in zip(low, high, strict=True)):
+            raise ValueError(f"{owner}.mu_low must be finite and <= the finite mu_high at every grid slip")
+        for name in ("mu_tolerance", "slip_tolerance"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"{owner}.{name} must be a finite number > 0, got {value!r}")
+        if not 0.0 < self.slip_high <= 1.0:
+            raise ValueError(f"{owner}.slip_high must be in (0, 1], got {self.slip_high!r}")
+        edges, scales = checked_bands(owner, self.spread_edges, self.spread_scales)
+        for name, value in (("slip_grid", grid), ("mu_low", low), ("mu_high", high), ("spread_edges", edges),
+                            ("spread_scales", scales)):  # fmt: skip
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_arrays", (np.asarray(grid), np.asarray(low), np.asarray(high)))
+
+    def envelope_score(self, windows: np.ndarray) -> np.ndarray:
+        """Envelope term of raw interleaved windows (B, 2 n), dimensionless (B,)."""
+        grid, low, high = self._arrays  # type: ignore[attr-defined]
+        x = np.asarray(windows, dtype=np.float64)
+        slip, mu = x[:, 0::2], x[:, 1::2]
+        inside = np.clip(slip, grid[0], grid[-1])
+        lo, hi = np.interp(inside, grid, low), np.interp(inside, grid, high)
+        mu_excess = np.maximum(np.maximum(lo - mu, mu - hi), 0.0) / self.mu_tolerance
+        slip_excess = np.maximum(slip - self.slip_high, 0.0) / self.slip_tolerance
+        return np.median(np.maximum(mu_excess, slip_excess), axis=1)
+
+    def spread_score(self, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
+        """Disagreement term for member means (B, K) and window slips (B,), dimensionless (B,); 0 without it."""
+        m = np.asarray(member_means, dtype=np.float64)
+        if not self.spread_scales or m.shape[1] < 2:
+            return np.zeros(m.shape[0])
+        scale = band_scale(self.spread_edges, self.spread_scales, window_slip)
+        return m.std(axis=1) / scale
+
+    def score(self, windows: np.ndarray, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
+        """Out-of-distribution score (B,): the larger of the two terms; >= 1 means flagged."""
+        return np.maximum(self.envelope_score(windows), self.spread_score(member_means, window_slip))
+
+
+def envelope(
+    curves_mu: np.ndarray, slip_grid: np.ndarray
+) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """(grid, low, high) of the friction band spanned by curves tabulated as ``curves_mu`` (M, G) on ``slip_grid``."""
+    mu = np.asarray(curves_mu, dtype=np.float64)
+    return tuple(map(float, slip_grid)), tuple(map(float, mu.min(axis=0))), tuple(map(float, mu.max(axis=0)))
+
+
+def fit_spread_scales(
+    member_means: np.ndarray, window_slip: np.ndarray, edges: tuple[float, ...], quantile: float
+) -> tuple[float, ...]:
+    """Per band of window slip, the ``quantile`` of the member spread of validation windows, slip.
+
+    Raises
+    ------
+    ValueError
+        When a band holds no window or ``quantile`` is not in (0, 1).
+    """
+    if not 0.0 < quantile < 1.0:
+        raise ValueError(f"quantile must be in (0, 1), got {quantile!r}")
+    spread = np.asarray(member_means, dtype=np.float64).std(axis=1)
+    band = np.searchsorted(edges, np.asarray(window_slip), side="right")
+    scales = []
+    for i in range(len(edges) + 1):
+        values = spread[band == i]
+        if values.size == 0:
+            raise ValueError(f"window-slip band {i} of edges {edges} holds no validation window")
+        scales.append(max(float(np.quantile(values, quantile)), 1e-12))
+    return tuple(scales)
