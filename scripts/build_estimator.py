@@ -21,6 +21,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,6 +57,8 @@ MU_TOLERANCE_NOISE = 3.0
 """Friction excess beyond the envelope that scores 1, in units of the dataset's friction noise."""
 SLIP_TOLERANCE = 0.05
 """Slip beyond the largest training slip that scores 1."""
+FIT_B2 = tuple(float(v) for v in np.geomspace(3.0, 400.0, 16))
+"""b2 values of the misfit term's Burckhardt fits (the cube spans b2 of 4-175, the table 6.5-306)."""
 
 
 def calibrate(mean: np.ndarray, mc_var: np.ndarray, truth: np.ndarray, slip: np.ndarray) -> Calibration:
@@ -73,12 +76,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mc-output", type=Path, default=PAPER_ESTIMATOR, help="the MC-dropout candidate")
     parser.add_argument("--samples", type=int, default=500, help="total MC passes S")
     parser.add_argument("--spread-quantile", type=float, default=0.98, help="validation quantile that scores 1")
+    parser.add_argument("--misfit-quantile", type=float, default=0.99, help="validation quantile that scores 1")
     parser.add_argument("--eval-stride", type=int, default=5, help="every k-th validation window")
     args = parser.parse_args(argv)
     if args.samples % len(args.members):
         parser.error(f"--samples {args.samples} must be a multiple of the {len(args.members)} members")
-    if not 0.0 < args.spread_quantile < 1.0:
-        parser.error(f"--spread-quantile must be in (0, 1), got {args.spread_quantile}")
+    for name in ("spread_quantile", "misfit_quantile"):
+        if not 0.0 < getattr(args, name) < 1.0:
+            parser.error(f"--{name.replace('_', '-')} must be in (0, 1), got {getattr(args, name)}")
     try:
         trained = [load_artifact(path) for path in args.members]
     except ArtifactError as exc:
@@ -96,13 +101,18 @@ def main(argv: list[str] | None = None) -> int:
     train_curves = [curve for _, curve in curve_splits(dataset)["train"]]
     grid, low, high = envelope(np.array([np.asarray(c.mu(ENVELOPE_GRID)) for c in train_curves]), ENVELOPE_GRID)
     slip_high = min(dataset.slip_max + 0.5 * dataset.span_max + 3.0 * dataset.noise_slip, 1.0)
-    base_ood = OodModel(grid, low, high, MU_TOLERANCE_NOISE * dataset.noise_mu, slip_high, SLIP_TOLERANCE)
+    unit = OodModel(grid, low, high, MU_TOLERANCE_NOISE * dataset.noise_mu, slip_high, SLIP_TOLERANCE, fit_b2=FIT_B2)
+    fit_scale = float(np.quantile(unit.misfit_score(val.x), args.misfit_quantile))
+    base_ood = OodModel(
+        grid, low, high, unit.mu_tolerance, slip_high, SLIP_TOLERANCE, fit_b2=FIT_B2, fit_scale=fit_scale
+    )
     raw = Calibration(sigma_obs=SIGMA_FLOOR, mc_scale=1.0, method="raw")
     seconds = time.perf_counter() - start
     print(f"validation {len(val)} windows, envelope of {len(train_curves)} training curves ({seconds:.1f} s)")
 
     candidates = {}
-    for method, chosen in (("mc_dropout", members[:1]), ("ensemble", members)):
+    options = (("mc_dropout", members[:1]), ("ensemble", members)) if len(members) > 1 else (("mc_dropout", members),)
+    for method, chosen in options:
         predictor = EnsemblePredictor(chosen, raw, samples=args.samples, seed=1)
         est = predictor.predict_batch(val.x)
         calibration = calibrate(est.mean, est.mc_variance, val.target, val.slip)
@@ -110,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         if len(chosen) > 1:
             predictor.reseed(1)
             spread = fit_spread_scales(predictor.member_means(val.x), val.slip, SLIP_BAND_EDGES, args.spread_quantile)
-            ood = OodModel(grid, low, high, base_ood.mu_tolerance, slip_high, SLIP_TOLERANCE, SLIP_BAND_EDGES, spread)
+            ood = replace(base_ood, spread_edges=SLIP_BAND_EDGES, spread_scales=spread)
         calibrated = EnsemblePredictor(chosen, calibration, samples=args.samples, seed=1, ood=ood)
         out = calibrated.predict_batch(val.x)
         summary = summarize(out.mean, val.target, val.slip, out.sigma)
@@ -128,6 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "member_training": [{k: v for k, v in t.training.items() if k != "history"} for t in trained],
         "samples": args.samples,
         "spread_quantile": args.spread_quantile,
+        "misfit_quantile": args.misfit_quantile,
         "eval_stride": args.eval_stride,
     }
     for method, path in ((choice, args.output), ("mc_dropout", args.mc_output)):

@@ -66,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         "validation RMSE of the MC-dropout mean is kept (the paper selects p by cross-validation)",
     )
     parser.add_argument("--hidden", type=int, default=MlpConfig.hidden, help="units per hidden layer")
+    parser.add_argument("--sort-pairs", action="store_true", help="the network takes each window sorted by slip")
     parser.add_argument("--output", type=Path, default=DEFAULT_ARTIFACT, help="artifact path")
     parser.add_argument("--samples", type=int, default=500, help="MC-dropout passes S for calibration and metrics")
     parser.add_argument("--eval-stride", type=int, default=10, help="use every k-th validation/test window for MC")
@@ -83,7 +84,10 @@ def main(argv: list[str] | None = None) -> int:
         train_config = replace(train_config, epochs=args.epochs)
     if args.seed is not None:
         train_config = replace(train_config, seed=args.seed)
-    mlp_configs = [MlpConfig(window=data_config.window, hidden=args.hidden, dropout=p) for p in args.dropout]
+    mlp_configs = [
+        MlpConfig(window=data_config.window, hidden=args.hidden, dropout=p, sort_pairs=args.sort_pairs)
+        for p in args.dropout
+    ]
 
     start = time.perf_counter()
     splits = {split: build_split(data_config, split) for split in ("train", "val", "test")}

@@ -195,3 +195,19 @@ def test_committed_estimator_loads_with_its_provenance() -> None:
     assert art.method in ("mc_dropout", "ensemble")
     assert art.metrics["val"]["all"]["coverage"] > 0.9
     assert DEFAULT_ESTIMATOR.stat().st_size < 1_000_000
+
+
+def test_sorting_network_ignores_pair_order_in_torch_numpy_and_the_kernel() -> None:
+    torch.manual_seed(1)
+    model = SlipMLP(MlpConfig(hidden=12, dropout=0.1, sort_pairs=True)).eval()
+    weights = mlp_weights(model)
+    x = windows(6)
+    shuffled = x.reshape(6, 15, 2)[:, np.random.default_rng(0).permutation(15)].reshape(6, 30)
+    reference = model(torch.as_tensor(x, dtype=torch.float32)).detach().double().numpy()
+    np.testing.assert_allclose(model(torch.as_tensor(shuffled, dtype=torch.float32)).detach().numpy(), reference)
+    np.testing.assert_allclose(weights.forward(shuffled), reference, atol=1e-6)
+    a = McDropoutPredictor(weights, McDropoutConfig(samples=50, seed=4)).predict_batch(x)
+    b = McDropoutPredictor(weights, McDropoutConfig(samples=50, seed=4)).predict_batch(shuffled)
+    np.testing.assert_array_equal(a.mean, b.mean)
+    one = McDropoutPredictor(weights, McDropoutConfig(samples=50, seed=4)).predict(shuffled[0])
+    assert one.mean == a.mean[0]

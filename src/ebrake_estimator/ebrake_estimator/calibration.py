@@ -144,6 +144,10 @@ def mc_dropout(
     if samples < 2:
         raise ValueError(f"samples must be >= 2, got {samples}")
     was_training = model.training
+    if model.config.sort_pairs:
+        from ebrake_estimator.mlp_weights import sorted_pairs
+
+        x = sorted_pairs(np.asarray(x))
     xt = torch.as_tensor(x, dtype=torch.float32)
     means, variances = [], []
     with torch.no_grad(), torch.random.fork_rng(devices=[]):

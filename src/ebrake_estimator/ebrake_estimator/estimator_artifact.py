@@ -101,7 +101,9 @@ def save_estimator_artifact(
         "format_version": FORMAT_VERSION,
         "method": method,
         "window": dataset.window,
-        "members": [{"layers": len(m.weights) - 1, "dropout": list(m.dropout)} for m in members],
+        "members": [
+            {"layers": len(m.weights) - 1, "dropout": list(m.dropout), "sort_pairs": m.sort_pairs} for m in members
+        ],  # fmt: skip
         "calibration": asdict(calibration),
         "ood": ood_fields,
         "dataset": asdict(dataset),
@@ -187,6 +189,7 @@ def load_estimator_artifact(
                     weights=tuple(arrays[f"member{k}.weight{i}"] for i in range(layers + 1)),
                     biases=tuple(arrays[f"member{k}.bias{i}"] for i in range(layers + 1)),
                     dropout=tuple(spec["dropout"]),
+                    sort_pairs=bool(spec.get("sort_pairs", False)),
                 )
             )
     except KeyError as exc:

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from ebrake_estimator import mc_kernel
 from ebrake_estimator.calibration import band_scale, checked_bands
-from ebrake_estimator.mlp_weights import MlpWeights
+from ebrake_estimator.mlp_weights import MlpWeights, sorted_pairs
 
 if TYPE_CHECKING:
     from ebrake_estimator.model import SlipMLP
@@ -160,6 +160,7 @@ class McDropoutPredictor:
 
             model = mlp_weights(model)
         weights = model
+        self._sort = weights.sort_pairs
         hidden = weights.hidden
         # Normalization folded into the first Linear, in float64 (about 1e-15 from exact, where torch's float32
         # is 1e-7): h1 = x @ W + c with W = W1^T / s and c = b1 - m @ W.
@@ -226,6 +227,8 @@ class McDropoutPredictor:
         x = np.ascontiguousarray(window, dtype=np.float64)
         if x.shape != (self._inputs,):
             raise ValueError(f"window must have shape ({self._inputs},), got {x.shape}")
+        if self._sort:
+            x = np.ascontiguousarray(sorted_pairs(x[None, :])[0])
         out = self._out[0]
         moments = self._kernel.window(x, out)
         if moments is None:
@@ -266,6 +269,8 @@ class McDropoutPredictor:
         if not np.isfinite(x).all():
             rows = np.flatnonzero(~np.isfinite(x).all(axis=1))
             raise ValueError(f"windows must be finite, got a NaN or infinite value in rows {rows[:10].tolist()}")
+        if self._sort:
+            x = np.ascontiguousarray(sorted_pairs(x))
         results = np.empty((x.shape[0], 3))
         samples = np.empty((x.shape[0], self._config.samples), dtype=np.float32) if return_samples else None
         out = samples if samples is not None and x.shape[0] > 0 else self._out

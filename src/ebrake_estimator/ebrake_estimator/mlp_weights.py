@@ -8,6 +8,18 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def sorted_pairs(x: np.ndarray) -> np.ndarray:
+    """Interleaved windows (B, 2 n) with each window's (slip, friction) pairs in increasing slip, float64.
+
+    A window is a set of pairs; in slip order a Linear layer can form differences of neighbouring
+    pairs (local slopes), which the shuffled order hides from it.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    pairs = x.reshape(x.shape[0], -1, 2)
+    order = np.argsort(pairs[:, :, 0], axis=1, kind="stable")
+    return np.take_along_axis(pairs, order[:, :, None], axis=1).reshape(x.shape)
+
+
 @dataclass(frozen=True)
 class MlpWeights:
     """Weights of a SlipMLP (``model.SlipMLP``): z = (x - mean) / std, then per hidden layer Linear -> ReLU -> dropout,
@@ -23,6 +35,8 @@ class MlpWeights:
         float64 Linear biases (out,), one per weight.
     dropout : tuple of float
         Dropout probability after each hidden layer, each in [0, 1).
+    sort_pairs : bool
+        The network takes each window's pairs sorted by slip (:func:`sorted_pairs`), not as they come.
     """
 
     input_mean: np.ndarray
@@ -30,6 +44,7 @@ class MlpWeights:
     weights: tuple[np.ndarray, ...]
     biases: tuple[np.ndarray, ...]
     dropout: tuple[float, ...]
+    sort_pairs: bool = False
 
     def __post_init__(self) -> None:
         owner = "MlpWeights"
@@ -61,6 +76,7 @@ class MlpWeights:
                 raise ValueError(f"{owner}.weights[{i}] and .biases[{i}] must be finite")
         if any(not (math.isfinite(p) and 0.0 <= p < 1.0) for p in dropout):
             raise ValueError(f"{owner}.dropout must be in [0, 1), got {dropout!r}")
+        object.__setattr__(self, "sort_pairs", bool(self.sort_pairs))
         for name, value in (("input_mean", mean), ("input_std", std), ("weights", weights), ("biases", biases),
                             ("dropout", dropout)):  # fmt: skip
             object.__setattr__(self, name, value)
@@ -77,7 +93,8 @@ class MlpWeights:
 
     def forward(self, x: np.ndarray) -> np.ndarray:
         """Deterministic (dropout off) output for raw windows ``x`` (B, 2 n), slip, float64 (B,)."""
-        h = (np.asarray(x, dtype=np.float64) - self.input_mean) / self.input_std
+        x = np.asarray(x, dtype=np.float64)
+        h = ((sorted_pairs(x) if self.sort_pairs else x) - self.input_mean) / self.input_std
         for w, b in zip(self.weights[:-1], self.biases[:-1], strict=True):
             h = np.maximum(h @ w.T + b, 0.0)
         return (h @ self.weights[-1].T + self.biases[-1])[:, 0]

@@ -25,12 +25,16 @@ class MlpConfig:
         Number of hidden layers, each ReLU then dropout.
     dropout : float
         Dropout probability p after each hidden layer, 0 <= p < 1.
+    sort_pairs : bool
+        Sort each window's pairs by slip before the network (``mlp_weights.sorted_pairs``); the
+        paper's network takes them as they come (False).
     """
 
     window: int = 15
     hidden: int = 30
     layers: int = 2
     dropout: float = 0.2
+    sort_pairs: bool = False
 
     def __post_init__(self) -> None:
         if self.window < 1:
@@ -75,6 +79,10 @@ class SlipMLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Optimal slip, shape (batch,), for raw windows ``x`` of shape (batch, 2 n)."""
+        if self.config.sort_pairs:
+            pairs = x.reshape(x.shape[0], -1, 2)
+            order = torch.argsort(pairs[:, :, 0], dim=1, stable=True)
+            x = torch.take_along_dim(pairs, order[:, :, None], dim=1).reshape(x.shape)
         z = (x - self.input_mean) / self.input_std
         return self.head(self.body(z)).squeeze(-1)
 
@@ -120,4 +128,5 @@ def mlp_weights(model: SlipMLP) -> MlpWeights:
         weights=tuple(array(linear.weight) for linear in linears),
         biases=tuple(array(linear.bias) for linear in linears),
         dropout=tuple(drops),
+        sort_pairs=model.config.sort_pairs,
     )

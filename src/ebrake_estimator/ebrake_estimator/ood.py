@@ -1,12 +1,17 @@
 """Out-of-distribution measure of a window: how far it lies from what the estimator was trained on.
 
-Two terms, each scaled so that 1 is the flag threshold, and the larger one is the score:
+Three terms, each scaled so that 1 is the flag threshold, and the largest one is the score:
 
 - envelope: how far the window's pairs lie outside the band of friction that the training
   curves span at each slip (the median over the window's pairs of the excess, in units of
   ``mu_tolerance``), or beyond the largest training slip (in units of ``slip_tolerance``). It
   needs no ensemble and catches a surface of another friction level (ice below the cube, a
   locked wheel beyond the training slips).
+- misfit: how badly the best Burckhardt curve fits the window's pairs, the RMS residual (in
+  units of ``fit_scale``) of a least-squares fit of mu = b1 (1 - exp(-b2 lambda)) - b3 lambda,
+  linear in (b1, b3) for each b2 of ``fit_b2``. A window whose shape no Burckhardt curve has
+  (another friction law seen over a wide enough slip span, a transient that bends the
+  reconstructed pairs) scores high even where its level lies inside the envelope.
 - disagreement (ensembles only): the spread of the members' means over the spread that the
   validation windows of the same window-slip band reach at the ``quantile`` fitted there. Members
   trained from different seeds agree where the data pinned them down and disagree elsewhere, an
@@ -43,6 +48,10 @@ class OodModel:
         Window-slip band edges of the disagreement term (as ``calibration.SLIP_BAND_EDGES``).
     spread_scales : tuple of float
         Member spread, slip, that scores 1 in each band; empty: no disagreement term (one network).
+    fit_b2 : tuple of float
+        Values of b2 over which the misfit term fits (b1, b3), each > 0; empty: no misfit term.
+    fit_scale : float
+        RMS friction residual that scores 1, dimensionless, > 0.
     """
 
     slip_grid: tuple[float, ...]
@@ -53,6 +62,8 @@ class OodModel:
     slip_tolerance: float
     spread_edges: tuple[float, ...] = ()
     spread_scales: tuple[float, ...] = ()
+    fit_b2: tuple[float, ...] = ()
+    fit_scale: float = 1.0
 
     def __post_init__(self) -> None:
         owner = "OodModel"
@@ -70,6 +81,12 @@ class OodModel:
         if not 0.0 < self.slip_high <= 1.0:
             raise ValueError(f"{owner}.slip_high must be in (0, 1], got {self.slip_high!r}")
         edges, scales = checked_bands(owner, self.spread_edges, self.spread_scales)
+        fit_b2 = tuple(float(v) for v in self.fit_b2)
+        if any(not (math.isfinite(v) and v > 0.0) for v in fit_b2):
+            raise ValueError(f"{owner}.fit_b2 must be finite numbers > 0, got {fit_b2!r}")
+        if not (math.isfinite(self.fit_scale) and self.fit_scale > 0.0):
+            raise ValueError(f"{owner}.fit_scale must be a finite number > 0, got {self.fit_scale!r}")
+        object.__setattr__(self, "fit_b2", fit_b2)
         for name, value in (("slip_grid", grid), ("mu_low", low), ("mu_high", high), ("spread_edges", edges),
                             ("spread_scales", scales)):  # fmt: skip
             object.__setattr__(self, name, value)
@@ -86,6 +103,23 @@ class OodModel:
         slip_excess = np.maximum(slip - self.slip_high, 0.0) / self.slip_tolerance
         return np.median(np.maximum(mu_excess, slip_excess), axis=1)
 
+    def misfit_score(self, windows: np.ndarray) -> np.ndarray:
+        """Misfit term of raw interleaved windows (B, 2 n): best Burckhardt RMS residual over ``fit_scale`` (B,)."""
+        x = np.asarray(windows, dtype=np.float64)
+        if not self.fit_b2:
+            return np.zeros(x.shape[0])
+        lam, mu = x[:, None, 0::2], x[:, None, 1::2]
+        b2 = np.asarray(self.fit_b2)[None, :, None]
+        # mu ~ b1 f + b3 g with f = 1 - exp(-b2 lambda), g = -lambda: 2 x 2 normal equations per window and b2.
+        f, g = 1.0 - np.exp(-b2 * lam), -lam
+        ff, fg, gg = (f * f).sum(2), (f * g).sum(2), (g * g).sum(2)
+        fy, gy, yy = (f * mu).sum(2), (g * mu).sum(2), (mu * mu).sum(2)
+        det = ff * gg - fg * fg
+        safe = np.where(np.abs(det) > 1e-300, det, np.inf)
+        b1, b3 = (gg * fy - fg * gy) / safe, (ff * gy - fg * fy) / safe
+        best = np.maximum(yy - b1 * fy - b3 * gy, 0.0).min(axis=1)
+        return np.sqrt(best / lam.shape[2]) / self.fit_scale
+
     def spread_score(self, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         """Disagreement term for member means (B, K) and window slips (B,), dimensionless (B,); 0 without it."""
         m = np.asarray(member_means, dtype=np.float64)
@@ -95,8 +129,9 @@ class OodModel:
         return m.std(axis=1) / scale
 
     def score(self, windows: np.ndarray, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
-        """Out-of-distribution score (B,): the larger of the two terms; >= 1 means flagged."""
-        return np.maximum(self.envelope_score(windows), self.spread_score(member_means, window_slip))
+        """Out-of-distribution score (B,): the largest of the terms; >= 1 means flagged."""
+        terms = (self.envelope_score(windows), self.misfit_score(windows), self.spread_score(member_means, window_slip))
+        return np.maximum.reduce(terms)
 
 
 def envelope(

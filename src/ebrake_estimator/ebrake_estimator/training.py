@@ -13,6 +13,7 @@ from torch import nn
 from tqdm import tqdm
 
 from ebrake_estimator.dataset import WindowSet
+from ebrake_estimator.mlp_weights import sorted_pairs
 from ebrake_estimator.model import MlpConfig, SlipMLP
 
 
@@ -163,11 +164,13 @@ def train(
     torch.manual_seed(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
     model = SlipMLP(mlp_config)
-    model.set_normalization(*fit_normalization(train_set.x))
+    # A sorting network normalizes its inputs in the order it sees them: slip order.
+    inputs = sorted_pairs(train_set.x).astype(np.float32) if mlp_config.sort_pairs else train_set.x
+    model.set_normalization(*fit_normalization(inputs))
     target_mean = float(np.mean(train_set.target, dtype=np.float64))
     target_std = float(np.std(train_set.target, dtype=np.float64)) or 1.0
 
-    x = torch.as_tensor(train_set.x, dtype=torch.float32)
+    x = torch.as_tensor(inputs, dtype=torch.float32)
     y = torch.as_tensor((train_set.target - target_mean) / target_std, dtype=torch.float32)
     n = x.shape[0]
     steps_per_epoch = math.ceil(n / config.batch_size)
