@@ -21,7 +21,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import replace
+from dataclasses import astuple, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,7 +40,7 @@ from ebrake_estimator.calibration import (  # noqa: E402
     conformal_rescale,
     fit_max_likelihood,
 )
-from ebrake_estimator.dataset import DatasetConfig, build_split, curve_splits  # noqa: E402
+from ebrake_estimator.dataset import DatasetConfig, build_split, curve_splits, curve_with_optimal_slip  # noqa: E402
 from ebrake_estimator.ensemble import EnsemblePredictor  # noqa: E402
 from ebrake_estimator.estimator_artifact import (  # noqa: E402
     DEFAULT_ESTIMATOR,
@@ -57,6 +57,8 @@ MU_TOLERANCE_NOISE = 3.0
 """Friction excess beyond the envelope that scores 1, in units of the dataset's friction noise."""
 SLIP_TOLERANCE = 0.05
 """Slip beyond the largest training slip that scores 1."""
+LIBRARY_CURVES = 200
+"""Curves of a path family's library (8 times the 24 training curves' density)."""
 FIT_B2 = tuple(float(v) for v in np.geomspace(3.0, 400.0, 16))
 """b2 values of the misfit term's Burckhardt fits (the cube spans b2 of 4-175, the table 6.5-306)."""
 
@@ -106,6 +108,12 @@ def main(argv: list[str] | None = None) -> int:
     base_ood = OodModel(
         grid, low, high, unit.mu_tolerance, slip_high, SLIP_TOLERANCE, fit_b2=FIT_B2, fit_scale=fit_scale
     )
+    if dataset.cube is None:
+        # A one-parameter family: also ask whether any curve of the family fits the window.
+        stars = np.linspace(dataset.lam_star_min, dataset.lam_star_max, LIBRARY_CURVES)
+        library = tuple(astuple(curve_with_optimal_slip(float(v))) for v in stars)
+        unit = replace(base_ood, library=library)
+        base_ood = replace(unit, library_scale=float(np.quantile(unit.library_score(val.x), args.misfit_quantile)))
     raw = Calibration(sigma_obs=SIGMA_FLOOR, mc_scale=1.0, method="raw")
     seconds = time.perf_counter() - start
     print(f"validation {len(val)} windows, envelope of {len(train_curves)} training curves ({seconds:.1f} s)")

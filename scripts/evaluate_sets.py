@@ -225,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "estimator_sets", help="output directory")
     parser.add_argument("--force", action="store_true", help="write into an existing output directory")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="MC seeds")
-    parser.add_argument("--stride", type=int, default=2, help="every k-th test window")
+    parser.add_argument("--stride", type=int, default=10, help="every k-th window of every set")
     parser.add_argument("--samples", type=int, default=500, help="total MC passes S")
     args = parser.parse_args(argv)
     if args.out.exists() and not args.force:
@@ -252,7 +252,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     roads = {}
     for i, (name, curve) in enumerate(table_roads(dataset).items()):
-        ws = curve_windows(curve, dataset, curve_id=-100 - i)
+        ws = curve_windows(curve, dataset, curve_id=-100 - i).every(args.stride)
         if not curve.b3 > 0.0:
             ws = WindowSet(ws.x, np.full(len(ws), np.nan, np.float32), ws.curve_id, ws.noisy, ws.slip)
         roads[name] = ws
@@ -261,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     for i, (module, attr) in enumerate(UNSEEN_LAWS):
         family = optional(module, attr)
         for j, (name, law) in enumerate((family or {}).items()):
-            laws[name] = curve_windows(law, dataset, curve_id=-200 - 10 * i - j)
+            laws[name] = curve_windows(law, dataset, curve_id=-200 - 10 * i - j).every(args.stride)
     if laws:
         sets["(c) unseen laws"] = laws
     baseline = optional(*BASELINE)

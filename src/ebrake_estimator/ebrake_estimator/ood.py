@@ -12,6 +12,10 @@ Three terms, each scaled so that 1 is the flag threshold, and the largest one is
   linear in (b1, b3) for each b2 of ``fit_b2``. A window whose shape no Burckhardt curve has
   (another friction law seen over a wide enough slip span, a transient that bends the
   reconstructed pairs) scores high even where its level lies inside the envelope.
+- family misfit (datasets along a path): the RMS residual of the window's pairs to the nearest
+  curve of a library of training-family curves (``library``, (b1, b2, b3) rows), in units of
+  ``library_scale``. On a one-parameter family a window that fits some Burckhardt curve may still
+  fit none of the family's: another road at the same friction level.
 - disagreement (ensembles only): the spread of the members' means over the spread that the
   validation windows of the same window-slip band reach at the ``quantile`` fitted there. Members
   trained from different seeds agree where the data pinned them down and disagree elsewhere, an
@@ -52,6 +56,10 @@ class OodModel:
         Values of b2 over which the misfit term fits (b1, b3), each > 0; empty: no misfit term.
     fit_scale : float
         RMS friction residual that scores 1, dimensionless, > 0.
+    library : tuple of (b1, b2, b3)
+        Burckhardt curves of the training family for the family-misfit term; empty: no such term.
+    library_scale : float
+        RMS friction residual to the nearest library curve that scores 1, dimensionless, > 0.
     """
 
     slip_grid: tuple[float, ...]
@@ -64,6 +72,8 @@ class OodModel:
     spread_scales: tuple[float, ...] = ()
     fit_b2: tuple[float, ...] = ()
     fit_scale: float = 1.0
+    library: tuple[tuple[float, float, float], ...] = ()
+    library_scale: float = 1.0
 
     def __post_init__(self) -> None:
         owner = "OodModel"
@@ -87,6 +97,12 @@ class OodModel:
         if not (math.isfinite(self.fit_scale) and self.fit_scale > 0.0):
             raise ValueError(f"{owner}.fit_scale must be a finite number > 0, got {self.fit_scale!r}")
         object.__setattr__(self, "fit_b2", fit_b2)
+        library = np.asarray(self.library, dtype=np.float64).reshape(-1, 3)
+        if not (np.isfinite(library).all() and (library[:, :2] > 0).all() and (library[:, 2] >= 0).all()):
+            raise ValueError(f"{owner}.library must hold (b1 > 0, b2 > 0, b3 >= 0) rows")
+        if not (math.isfinite(self.library_scale) and self.library_scale > 0.0):
+            raise ValueError(f"{owner}.library_scale must be a finite number > 0, got {self.library_scale!r}")
+        object.__setattr__(self, "library", tuple(tuple(float(v) for v in row) for row in library))
         for name, value in (("slip_grid", grid), ("mu_low", low), ("mu_high", high), ("spread_edges", edges),
                             ("spread_scales", scales)):  # fmt: skip
             object.__setattr__(self, name, value)
@@ -120,6 +136,17 @@ class OodModel:
         best = np.maximum(yy - b1 * fy - b3 * gy, 0.0).min(axis=1)
         return np.sqrt(best / lam.shape[2]) / self.fit_scale
 
+    def library_score(self, windows: np.ndarray) -> np.ndarray:
+        """Family-misfit term of raw interleaved windows (B, 2 n): RMS residual to the nearest library curve (B,)."""
+        x = np.asarray(windows, dtype=np.float64)
+        if not self.library:
+            return np.zeros(x.shape[0])
+        b = np.asarray(self.library)
+        lam, mu = x[:, None, 0::2], x[:, None, 1::2]
+        b1, b2, b3 = (b[None, :, i, None] for i in range(3))
+        residual = mu - (b1 * (1.0 - np.exp(-b2 * lam)) - b3 * lam)
+        return np.sqrt((residual**2).mean(axis=2).min(axis=1)) / self.library_scale
+
     def spread_score(self, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         """Disagreement term for member means (B, K) and window slips (B,), dimensionless (B,); 0 without it."""
         m = np.asarray(member_means, dtype=np.float64)
@@ -130,7 +157,12 @@ class OodModel:
 
     def score(self, windows: np.ndarray, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         """Out-of-distribution score (B,): the largest of the terms; >= 1 means flagged."""
-        terms = (self.envelope_score(windows), self.misfit_score(windows), self.spread_score(member_means, window_slip))
+        terms = (
+            self.envelope_score(windows),
+            self.misfit_score(windows),
+            self.library_score(windows),
+            self.spread_score(member_means, window_slip),
+        )
         return np.maximum.reduce(terms)
 
 
