@@ -26,6 +26,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -227,11 +228,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4], help="MC seeds")
     parser.add_argument("--stride", type=int, default=10, help="every k-th window of every set")
     parser.add_argument("--samples", type=int, default=500, help="total MC passes S")
+    parser.add_argument("--road-windows", type=int, help="windows per copy of a road or law (default: the dataset's)")
     args = parser.parse_args(argv)
     if args.out.exists() and not args.force:
         parser.error(f"{args.out} exists: choose another --out or pass --force (earlier results are kept)")
-    if any(s < 0 for s in args.seeds) or args.stride < 1:
-        parser.error("--seeds must be >= 0 and --stride >= 1")
+    if any(s < 0 for s in args.seeds) or args.stride < 1 or (args.road_windows is not None and args.road_windows < 1):
+        parser.error("--seeds must be >= 0, --stride and --road-windows >= 1")
     try:
         estimators = {}
         for path in (args.estimator, args.compare):
@@ -250,9 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     sets: dict[str, dict[str, WindowSet]] = {
         "(a) held-out curves": {"test": build_split(dataset, "test").every(args.stride)}
     }
+    road_config = dataset if args.road_windows is None else replace(dataset, windows_per_curve=args.road_windows)
     roads = {}
     for i, (name, curve) in enumerate(table_roads(dataset).items()):
-        ws = curve_windows(curve, dataset, curve_id=-100 - i).every(args.stride)
+        ws = curve_windows(curve, road_config, curve_id=-100 - i).every(args.stride)
         if not curve.b3 > 0.0:
             ws = WindowSet(ws.x, np.full(len(ws), np.nan, np.float32), ws.curve_id, ws.noisy, ws.slip)
         roads[name] = ws
@@ -261,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     for i, (module, attr) in enumerate(UNSEEN_LAWS):
         family = optional(module, attr)
         for j, (name, law) in enumerate((family or {}).items()):
-            laws[name] = curve_windows(law, dataset, curve_id=-200 - 10 * i - j).every(args.stride)
+            laws[name] = curve_windows(law, road_config, curve_id=-200 - 10 * i - j).every(args.stride)
     if laws:
         sets["(c) unseen laws"] = laws
     baseline = optional(*BASELINE)

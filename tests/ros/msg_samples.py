@@ -36,7 +36,7 @@ def _scalar(kind: str, path: str):
     if kind == "string":
         return f"{path}-{s}"
     if kind == "boolean":
-        return bool(s % 2)
+        return True  # the default is False, and a sample field must differ from its default
     return s  # integers, within uint8
 
 
