@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 
 from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK  # noqa: E402
-from ebrake_controller.metrics import MetricSettings, compute_metrics, transitions  # noqa: E402
+from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, ArtifactError  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
@@ -103,8 +103,9 @@ def _run(task: tuple[str, str, float | None, int, str]) -> dict:
         trace["estimate_time"] = est.time.tolist()
         trace["estimate"] = est.optimal_slip[:, 0].tolist()
         trace["normalized_sigma"] = est.normalized_sigma[:, 0].tolist()
-    changes = [{"row": c.row, "wheel": c.wheel, "time": float(land.time[c.row]), "high_to_low": c.high_to_low}
-               for c in transitions(result)]  # fmt: skip
+    changes = [
+        {"row": c.row, **asdict(t)} for c, t in zip(transitions(result), transition_metrics(result), strict=True)
+    ]
     return {
         "scenario": scenario,
         "policy": policy if fixed is None else f"fixed@{fixed:.2f}",

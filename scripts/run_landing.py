@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, actuator_label
+from ebrake_sim.plant import LandingConfig
 from ebrake_sim.runway import load_scenario
 from ebrake_tools.bag_result import result_from_bag
 from ebrake_tools.orchestrator import MODES, POLICIES, GraphRunConfig, NodeFailedError, run_graph
@@ -87,7 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     if run.bag is None:
         print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator, **info}, indent=2))
         return 0
-    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed, actuator)
+    stop_speed = float(config.sim_params.get("stop_speed", LandingConfig().stop_speed))
+    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed, actuator, stop_speed)
     metrics = write_report(result, args.out, info)
     print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator,
                       **strict_json(metrics.as_dict()), **info}, indent=2))  # fmt: skip

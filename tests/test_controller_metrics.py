@@ -9,7 +9,7 @@ import pytest
 
 from ebrake_controller.closed_loop import ClosedLoopResult, EstimateHistory
 from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, STATUS_OK, STATUS_WARMING_UP
-from ebrake_controller.metrics import MetricSettings, compute_metrics, transitions
+from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions
 from ebrake_sim.friction import road
 from ebrake_sim.landing import LandingResult
 
@@ -18,7 +18,8 @@ DRY, SNOW = road("dry"), road("snow")
 
 
 def history(surfaces: list[str], slip: np.ndarray, setpoint: np.ndarray, friction: np.ndarray | None = None,
-            estimates: EstimateHistory | None = None, mode: int = MODE_REGULATING) -> ClosedLoopResult:  # fmt: skip
+            estimates: EstimateHistory | None = None, mode: int = MODE_REGULATING,
+            speed: np.ndarray | None = None) -> ClosedLoopResult:  # fmt: skip
     n = len(surfaces)
     names = np.array([[s, s] for s in surfaces])
     curves = {"dry": DRY, "snow": SNOW}
@@ -29,7 +30,8 @@ def history(surfaces: list[str], slip: np.ndarray, setpoint: np.ndarray, frictio
     zeros = np.zeros(n)
     land = LandingResult(
         scenario="synthetic", seed=0, dt=DT, reason="stopped", stopping_distance=100.0, stopping_time=n * DT,
-        step=np.arange(n), time=np.arange(n) * DT, position=zeros, speed=zeros + 30.0, wheel_rate=slip2,
+        step=np.arange(n), time=np.arange(n) * DT, position=zeros, speed=zeros + 30.0 if speed is None else speed,
+        wheel_rate=slip2,
         surface=names, optimal_slip=lam, peak_friction=mu_star, slip=slip2, friction=mu, normal_load=slip2,
         torque=slip2, measured_speed=zeros, measured_wheel_rate=slip2, measured_torque=slip2, command=slip2,
     )  # fmt: skip
@@ -89,8 +91,10 @@ def test_overshoot_and_lock_after_a_high_to_low_transition():
     m = compute_metrics(history(surfaces, slip, np.full(n, 0.1)), MetricSettings(lock_slip=0.9, overshoot_window=1.0))
     lam_new = SNOW.optimal_slip
     assert m.peak_overshoot_high_to_low == pytest.approx(1.0 - lam_new)
-    assert m.locked_time == pytest.approx(0.1)
-    assert m.locked_time_high_to_low == pytest.approx(2 * 0.1)  # both wheels
+    # Lock accounting is per wheel everywhere: both wheels locked for 0.1 s count 0.2 s in each figure.
+    assert m.locked_time == pytest.approx(2 * 0.1)
+    assert m.locked_time_high_to_low == pytest.approx(2 * 0.1)
+    assert m.lock_count == m.lock_count_high_to_low == 2
     excess = 0.1 * (1.0 - lam_new) + 0.1 * (0.5 - lam_new) + 0.8 * max(0.06 - lam_new, 0.0)
     assert m.overshoot_area_high_to_low == pytest.approx(2 * excess, rel=1e-6)
     low_to_high = history(surfaces[::-1], slip[::-1], np.full(n, 0.1))
@@ -109,3 +113,56 @@ def test_estimate_rmse_counts_usable_ticks_only_and_fallback_fraction():
     m = compute_metrics(history(["dry"] * n, np.full(n, 0.1), np.full(n, 0.06), estimates=est, mode=MODE_FALLBACK))
     assert m.estimate_rmse == pytest.approx(0.01)
     assert m.fallback_fraction == 1.0
+
+
+def test_transition_figures_on_a_lock_a_second_peak_and_a_late_reacquisition():
+    n = 3000
+    lam = SNOW.optimal_slip
+    surfaces = ["dry"] * 1000 + ["snow"] * 2000
+    slip = np.full(n, DRY.optimal_slip)
+    slip[1000:1100] = 1.0  # locked 100 ms
+    slip[1100:1150] = 0.5
+    slip[1150:1200] = lam  # in the band, but only 50 ms: not yet re-acquired
+    slip[1200:1230] = 0.2  # the re-application overshoot: the second peak
+    slip[1230:] = lam + 0.01  # in the band for good from 230 ms after the change
+    friction = np.where(np.arange(n) < 1000, DRY.peak_friction, SNOW.peak_friction)
+    friction[1000:1100] = SNOW.mu(1.0)
+    result = history(surfaces, slip, np.full(n, 0.1), friction=friction)
+    left, right = transition_metrics(result, MetricSettings())
+    assert (left.wheel, right.wheel, left.old_surface, left.new_surface, left.high_to_low) == (
+        0,
+        1,
+        "dry",
+        "snow",
+        True,
+    )
+    assert left.time == pytest.approx(1.0) and left.speed == 30.0
+    assert left.reacquire_time == pytest.approx(0.230)
+    assert (left.locked_time, left.longest_lock, left.lock_count) == (pytest.approx(0.1), pytest.approx(0.1), 1)
+    assert left.first_peak == 1.0 and left.second_peak == pytest.approx(0.2)
+    expected = (100 * SNOW.mu(1.0) + 900 * SNOW.peak_friction) / (1000 * SNOW.peak_friction)
+    assert left.friction_ratio == pytest.approx(expected)
+    m = compute_metrics(result)
+    assert m.reacquire_time_high_to_low == pytest.approx(0.230)
+    assert m.second_peak_high_to_low == pytest.approx(0.2)
+    assert m.friction_ratio_high_to_low == pytest.approx(expected)
+    never = slip.copy()
+    never[1230:] = lam + 0.05  # regulated, but outside the +-0.02 band
+    assert transition_metrics(history(surfaces, never, np.full(n, 0.1)))[0].reacquire_time == math.inf
+
+
+def test_tire_safety_counts_only_the_lock_above_the_speed_limit():
+    n = 1000
+    slip = np.full(n, 0.1)
+    slip[100:500] = 1.0  # one 400 ms lock
+    slip[600:620] = 1.0  # and a short second one
+    fast = history(["dry"] * n, slip, np.full(n, 0.1), speed=np.full(n, 30.0))
+    m = compute_metrics(fast)
+    assert m.longest_lock_at_speed == pytest.approx(0.4) and not m.tire_safe
+    assert m.lock_count == 2 * 2 and m.locked_time == pytest.approx(2 * 0.42)
+    late = np.full(n, 0.1)
+    late[500:900] = 1.0  # 400 ms locked, but the speed falls below 10 m/s at row 667
+    speed = np.linspace(30.0, 0.0, n, endpoint=False)
+    below = int(np.flatnonzero(speed <= 10.0)[0])
+    m = compute_metrics(history(["dry"] * n, late, np.full(n, 0.1), speed=speed))
+    assert m.longest_lock_at_speed == pytest.approx((below - 500) * DT) and m.tire_safe

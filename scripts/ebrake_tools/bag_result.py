@@ -3,6 +3,7 @@ loop are reported and compared by the same code (``ebrake_controller.metrics``).
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,7 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
 
 
 def result_from_bag(
-    bag: str | Path | BagData, policy: str, scenario: str, seed: int, actuator: str = ""
+    bag: str | Path | BagData, policy: str, scenario: str, seed: int, actuator: str = "", stop_speed: float = math.nan
 ) -> ClosedLoopResult:
     """The :class:`ClosedLoopResult` of a recorded graph run.
 
@@ -63,6 +64,8 @@ def result_from_bag(
         Seed of the run.
     actuator : str
         Label of the brake actuator of the run (for labels).
+    stop_speed : float
+        The simulator's stop speed, m/s (for labels).
 
     Raises
     ------
@@ -126,4 +129,5 @@ def result_from_bag(
         pilot_demand=per_step(cmd["pilot_demand"], np.nan),
         measured_slip=np.full((len(steps), 2), np.nan),
         actuator=actuator,
+        stop_speed=stop_speed,
     )

@@ -90,8 +90,9 @@ class ClosedLoopResult:
     measured_slip : ndarray, (K + 1, 2)
         Slip the controller formed from the measurement, 1.
     actuator : str
-        Label of the brake actuator: its preset name, or ``time_constant s, rate_limit N m/s`` for
-        one given by parameters.
+        Label of the brake actuator: its preset name, or its values for one given by parameters.
+    stop_speed : float
+        Ground speed that ended the roll, m/s (NaN if unknown).
     """
 
     landing: LandingResult
@@ -103,6 +104,7 @@ class ClosedLoopResult:
     pilot_demand: np.ndarray
     measured_slip: np.ndarray
     actuator: str = ""
+    stop_speed: float = math.nan
 
 
 def run_closed_loop(
@@ -209,4 +211,5 @@ def run_closed_loop(
         pilot_demand=table[:, 6],
         measured_slip=table[:, 7:9],
         actuator=label,
+        stop_speed=landing_config.stop_speed,
     )
