@@ -48,6 +48,7 @@ from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK  # noqa: E402
 from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
+from ebrake_controller.setpoint import ESTIMATE_POLICIES, POLICIES  # noqa: E402
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, ArtifactError  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
@@ -57,7 +58,6 @@ from ebrake_tools.report import strict_json  # noqa: E402
 
 TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
 """Table I of Crocetti et al. 2021, in the table's order."""
-ESTIMATE_POLICIES = ("mlp", "uncertainty_aware")
 OTHER_FIGURES = ("braking_efficiency", "setpoint_rmse", "estimate_rmse", "detection_time", "peak_slip",
                  "locked_time", "fallback_fraction")  # fmt: skip
 STEADY_AFTER = 1.0
@@ -284,7 +284,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="sensor-noise and MC-dropout seeds")
     parser.add_argument("--fixed", type=float, nargs="+", default=[0.06, 0.08, 0.10, 0.12, 0.14, 0.17],
                         help="set points of the fixed policy")  # fmt: skip
-    parser.add_argument("--policies", nargs="+", default=["mlp", "oracle", "fixed", "uncertainty_aware"])
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        default=["mlp", "oracle", "fixed", "uncertainty_aware", "kalman"],
+        choices=POLICIES,
+        help="set-point policies (fixed: one run per --fixed set point)",
+    )
     parser.add_argument(
         "--scenarios",
         nargs="+",

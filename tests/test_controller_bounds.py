@@ -38,6 +38,8 @@ def estimate(rng: np.random.Generator, step: int, time: float) -> SlipEstimate:
         sigma=value(rng, 0.02),
         normalized_sigma=value(rng, 0.2),
         status=int(rng.integers(0, 6)),
+        ood_score=value(rng, 1.0),
+        out_of_distribution=bool(rng.random() < 0.5),
     )
 
 

@@ -34,7 +34,8 @@ from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
 from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until
 from ebrake_tools.recorder import recorder_process
 
-POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware")
+POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman")
+"""The controller's policies the graph runs; ``rls`` waits for the estimator node's ``rls`` kind."""
 MODES = ("lockstep", "wall_clock")
 GRAPH_TOPICS = (
     "/clock:rosgraph_msgs/msg/Clock",

@@ -4,7 +4,7 @@
 # Units and the reasoning behind each value: docs/controller.md.
 /**:
   ros__parameters:
-    # Set-point policy: mlp | oracle | fixed | uncertainty_aware (oracle: evaluation only).
+    # Set-point policy: mlp | oracle | fixed | uncertainty_aware | kalman | rls (oracle: evaluation only).
     policy: mlp
     fixed_setpoint: 0.10          # 1, set point of the fixed policy
     fallback_setpoint: 0.06       # 1, used when the estimate is unusable (smallest reference lambda*, snow)
@@ -13,6 +13,10 @@
     max_setpoint: 0.30            # 1
     max_estimate_age: 0.05        # s, sim time since the estimate's stamp beyond which it is stale
     confidence_sigmas: 1.0        # 1, z: uncertainty_aware aims at max(lambda^ - z sigma, lambda_c)
+    change_sigmas: 3.0            # 1, z_c: uncertainty_aware detects a drop lambda_prev - lambda > z_c sqrt(s_prev^2 + s^2)
+    release_time: 0.0             # s, uncertainty_aware holds <= lambda_c this long after a detected drop (0: off)
+    kalman_process_std: 0.0005    # 1, kalman: random-walk step sqrt(q) per estimate
+    kalman_reset_sigmas: 3.0      # 1, kalman: restart at the estimate when |innovation| > g sqrt(S)
     sliding_mode:
       reaching_gain: 20.0         # 1/s, k of s' = -k sat(s / phi)
       boundary_layer: 0.10        # 1, phi; k / phi = 200 1/s is the loop bandwidth

@@ -22,7 +22,7 @@ import numpy as np
 
 from ebrake_controller.controller import Controller, ControllerConfig
 from ebrake_controller.interfaces import WHEELS
-from ebrake_controller.setpoint import ESTIMATE_POLICIES
+from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND
 from ebrake_estimator.pipeline import EstimatorPipeline
 from ebrake_sim.actuator_presets import actuator_label, actuator_preset, resolve_actuator
 from ebrake_sim.aircraft import AircraftParams, load_aircraft
@@ -152,6 +152,9 @@ def run_closed_loop(
     policy = controller_config.setpoint.policy
     if estimator is None and policy in ESTIMATE_POLICIES:
         raise ValueError(f"policy {policy!r} needs an estimator (EstimatorPipeline), got None")
+    kind = getattr(estimator, "kind", "mlp")
+    if estimator is not None and policy in ESTIMATE_POLICIES and kind != ESTIMATOR_KIND[policy]:
+        raise ValueError(f"policy {policy!r} needs an estimator of kind {ESTIMATOR_KIND[policy]!r}, got {kind!r}")
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     preset = actuator or (scenario.actuator if landing_config is None else None)
     aircraft = aircraft if aircraft is not None else load_aircraft()

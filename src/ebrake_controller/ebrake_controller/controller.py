@@ -252,7 +252,7 @@ class Controller:
             else:
                 slip = slips[i]
                 truth = None if true_optimal_slip is None else true_optimal_slip[i]
-                decision = self.policy.choose(wheel.estimate, truth, m_time)
+                decision = self.policy.choose(wheel.estimate, truth, m_time, i)
                 out = wheel.law.evaluate(slip, speed, decision.setpoint, tire[i], accel)
                 if not math.isfinite(out.torque):
                     wheel.law.reset()

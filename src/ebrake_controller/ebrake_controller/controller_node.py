@@ -65,6 +65,7 @@ from rosgraph_msgs.msg import Clock
 
 from ebrake_controller.controller import Controller
 from ebrake_controller.parameters import PARAMETERS, config_from_parameters, read_parameters
+from ebrake_controller.setpoint import ESTIMATE_POLICIES
 from ebrake_estimator.estimate import STATUS_INVALID, USABLE_STATUSES, SlipEstimate
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, WheelStates
 from ebrake_sim.actuator import load_actuator
@@ -94,7 +95,6 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 """Only the newest /clock tick matters. Best effort, as rclpy's own /clock reader in this process: a second
 best-effort reader costs the simulator's publish nothing measurable, a reliable one about 10 us per step (5 to
 15 %). In lockstep a tick is in flight alone; one lost on the host would cost that step a lockstep_timeout."""
-ESTIMATED_POLICIES = ("mlp", "uncertainty_aware")
 SERVICE_EVERY = 200
 """Loop turns between two executor turns (parameter services, graph events)."""
 IDLE_WAIT_S = 0.05
@@ -373,7 +373,8 @@ class ControllerNode(Node):
             guard.reject(ESTIMATES, problem[0], problem[1], f"wheel {wheel}: {problem[2]}", k)
             est = SlipEstimate(k, tick_time, wheel, math.nan, math.nan, math.nan, STATUS_INVALID)
         else:
-            est = SlipEstimate(k, stamp, wheel, msg.optimal_slip, msg.sigma, msg.normalized_sigma, status)
+            est = SlipEstimate(k, stamp, wheel, msg.optimal_slip, msg.sigma, msg.normalized_sigma, status,
+                               msg.ood_score, msg.out_of_distribution)  # fmt: skip
             self._newest_stamp[wheel] = max(self._newest_stamp[wheel], stamp)
         self._estimates.append(est)
         self._newest_tick[wheel] = k
@@ -434,7 +435,7 @@ class ControllerNode(Node):
         if not pending.have_wheels:
             missing.append(WHEELS)
         policy = self.core.config.setpoint.policy
-        if self._lockstep and policy in ESTIMATED_POLICIES and not self._have_estimates(pending):
+        if self._lockstep and policy in ESTIMATE_POLICIES and not self._have_estimates(pending):
             missing.append(ESTIMATES)
         if policy == "oracle" and pending.step not in self._truth:
             missing.append("/ground_truth")
@@ -554,7 +555,7 @@ class ControllerNode(Node):
         after that the node starts anyway and what is missing ages into fallback or release.
         """
         policy = self.core.config.setpoint.policy
-        needed = self._subs[:2] + ([self._subs[2]] if policy in ESTIMATED_POLICIES else [])
+        needed = self._subs[:2] + ([self._subs[2]] if policy in ESTIMATE_POLICIES else [])
         needed += [self._subs[3]] if policy == "oracle" else []
         needed.append(self._clock_sub)
         deadline = time.monotonic() + 20 * max(self._input_wait, 0.5)

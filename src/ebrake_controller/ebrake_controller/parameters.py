@@ -51,7 +51,7 @@ def default_parameter_file() -> Path:
 
 
 PARAMETERS: dict[str, tuple[str, str]] = {
-    "policy": ("", "set-point policy: mlp, oracle (evaluation only), fixed, uncertainty_aware"),
+    "policy": ("", "set-point policy: mlp, oracle (evaluation only), fixed, uncertainty_aware, kalman, rls"),
     "fixed_setpoint": ("1", "slip set point of the fixed policy"),
     "fallback_setpoint": ("1", "slip set point when the policy's is unusable"),
     "conservative_setpoint": ("1", "floor of the uncertainty_aware set point"),
@@ -59,6 +59,10 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "max_setpoint": ("1", "upper clip of any set point"),
     "max_estimate_age": ("s", "oldest estimate (sim time since its stamp) still used"),
     "confidence_sigmas": ("1", "z of the uncertainty_aware set point lambda^ - z sigma"),
+    "change_sigmas": ("1", "z_c of the uncertainty_aware drop detector (in combined sigmas)"),
+    "release_time": ("s", "uncertainty_aware: hold at or below lambda_c after a detected drop (0: off)"),
+    "kalman_process_std": ("1", "kalman policy: random-walk step sqrt(q) per estimate"),
+    "kalman_reset_sigmas": ("1", "kalman policy: innovation gate g (in innovation sigmas) that restarts the filter"),
     "sliding_mode.reaching_gain": ("1/s", "reaching gain k of s' = -k sat(s / phi)"),
     "sliding_mode.boundary_layer": ("1", "boundary layer phi, in slip"),
     "sliding_mode.integral_gain": ("1/s", "conditional integrator gain k_i (0: off)"),
@@ -81,6 +85,10 @@ _SETPOINT_FIELDS = (
     "max_setpoint",
     "max_estimate_age",
     "confidence_sigmas",
+    "change_sigmas",
+    "release_time",
+    "kalman_process_std",
+    "kalman_reset_sigmas",
 )
 
 

@@ -42,6 +42,10 @@ class SlipEstimate:
         sigma / optimal_slip, 1.
     status : int
         One of the STATUS_* constants.
+    ood_score : float
+        Out-of-distribution score of the window, 1: 0 in distribution, flagged when >= 1.
+    out_of_distribution : bool
+        Whether the window is flagged out of the training distribution.
     """
 
     step: int
@@ -51,3 +55,5 @@ class SlipEstimate:
     sigma: float
     normalized_sigma: float
     status: int
+    ood_score: float = 0.0
+    out_of_distribution: bool = False

@@ -275,6 +275,8 @@ class EstimatorNode(Node):
         msg.optimal_slip = float(est.optimal_slip)
         msg.sigma = float(est.sigma)
         msg.normalized_sigma = float(est.normalized_sigma)
+        msg.ood_score = float(est.ood_score)
+        msg.out_of_distribution = bool(est.out_of_distribution)
         slip, mu = self.pipeline.latest_pair(est.wheel)
         msg.slip = float(slip)
         msg.friction = float(mu)

@@ -21,3 +21,5 @@ uint32 window_size            # window length n, 1
 uint32 samples                # Monte Carlo dropout passes S used, 1
 uint32 rejected               # pairs rejected since start (NaN, inf, low speed, ...), 1
 uint8 status                  # STATUS_*
+float64 ood_score             # out-of-distribution score of the window, 1: 0 in distribution, flagged when >= 1
+bool out_of_distribution      # whether the window is flagged out of the training distribution
