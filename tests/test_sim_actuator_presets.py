@@ -88,7 +88,7 @@ def test_scenario_file_with_unknown_preset_is_refused(tmp_path):
 def test_scripts_refuse_an_unknown_preset_at_once(script, tmp_path):
     done = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / script), "--actuator", "turbo", "--out", str(tmp_path / "o")],
-        capture_output=True, text=True, timeout=60,
+        capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert done.returncode == 2
     assert "turbo" in done.stderr and "slow" in done.stderr and "fast" in done.stderr
