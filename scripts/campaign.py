@@ -48,9 +48,9 @@ from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK  # noqa: E402
 from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
-from ebrake_controller.setpoint import ESTIMATE_POLICIES, POLICIES  # noqa: E402
+from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND, POLICIES  # noqa: E402
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, ArtifactError  # noqa: E402
-from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
+from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor, make_predictor  # noqa: E402
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
 from ebrake_sim.aircraft import load_aircraft  # noqa: E402
 from ebrake_sim.runway import OFF_FAMILY, load_scenario  # noqa: E402
@@ -65,17 +65,21 @@ STEADY_AFTER = 1.0
 TRACE_STRIDE = 5
 """Rows kept per trace point in the plots (5 ms at 1 kHz)."""
 
-_pipeline: EstimatorPipeline | None = None
+_pipelines: dict[str, EstimatorPipeline] = {}
+"""The estimators of this worker by kind: ``mlp`` (when the model loads) and ``rls``."""
 
 
 def _init_worker(model: str | None, settings: EstimatorSettings) -> None:
-    """Per worker process: one thread, and the estimator loaded once."""
+    """Per worker process: one thread, and the estimators loaded once."""
     import torch
 
     torch.set_num_threads(1)
-    global _pipeline
-    _pipeline = None if model is None else EstimatorPipeline(load_predictor(model, settings.samples, settings.window),
-                                                             load_aircraft(), settings)  # fmt: skip
+    _pipelines.clear()
+    if model is not None:
+        _pipelines["mlp"] = EstimatorPipeline(load_predictor(model, settings.samples, settings.window),
+                                              load_aircraft(), settings)  # fmt: skip
+    _pipelines["rls"] = EstimatorPipeline(make_predictor("rls", samples=settings.samples, window=settings.window),
+                                          load_aircraft(), settings)  # fmt: skip
 
 
 def _run(task: tuple[str, str, float | None, int, str]) -> dict:
@@ -84,7 +88,8 @@ def _run(task: tuple[str, str, float | None, int, str]) -> dict:
     overrides = {"policy": policy} if fixed is None else {"policy": policy, "fixed_setpoint": fixed}
     config = load_controller_config(**overrides)
     start = time.perf_counter()
-    result = run_closed_loop(scenario, config, _pipeline, seed=seed, actuator=actuator)
+    pipeline = _pipelines.get(ESTIMATOR_KIND.get(policy, "mlp"))
+    result = run_closed_loop(scenario, config, pipeline, seed=seed, actuator=actuator)
     wall = time.perf_counter() - start
     metrics = compute_metrics(result, MetricSettings())
     land = result.landing
@@ -329,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     except ArtifactError as exc:
         model = None
         notes.append(f"no trained model ({exc}): policies {', '.join(ESTIMATE_POLICIES)} not run")
-    policies = [p for p in args.policies if model is not None or p not in ESTIMATE_POLICIES]
+    policies = [p for p in args.policies if model is not None or ESTIMATOR_KIND.get(p) != "mlp"]
     fixed_names = [f"fixed@{x:.2f}" for x in args.fixed] if "fixed" in policies else []
     tasks = []
     for actuator in args.actuator:

@@ -34,8 +34,8 @@ from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
 from ebrake_tools.processes import NodeGroup, NodeProcess, wait_until
 from ebrake_tools.recorder import recorder_process
 
-POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman")
-"""The controller's policies the graph runs; ``rls`` waits for the estimator node's ``rls`` kind."""
+POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman", "rls")
+"""The controller's policies the graph runs (``rls`` starts the estimator node with ``kind: rls``)."""
 MODES = ("lockstep", "wall_clock")
 GRAPH_TOPICS = (
     "/clock:rosgraph_msgs/msg/Clock",
@@ -314,7 +314,7 @@ def _run(
         "estimator_node",
         env,
         node_name="estimator",
-        params={**seed, **rate, **config.estimator_params},
+        params={**seed, **rate, **({"kind": "rls"} if config.policy == "rls" else {}), **config.estimator_params},
         extra_args=_remap_args(config.remaps.get("estimator", ())),
     )
     group.start(

@@ -23,7 +23,9 @@ import numpy as np
 from ebrake_controller.controller import Controller, ControllerConfig
 from ebrake_controller.interfaces import WHEELS
 from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND
+from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.pipeline import EstimatorPipeline
+from ebrake_estimator.rls import RlsPredictor
 from ebrake_sim.actuator_presets import actuator_label, actuator_preset, resolve_actuator
 from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.landing import LandingRecorder, LandingResult
@@ -107,6 +109,15 @@ class ClosedLoopResult:
     stop_speed: float = math.nan
 
 
+def estimator_kind(estimator: EstimatorPipeline) -> str:
+    """The kind (``ebrake_estimator.pipeline.KINDS``) of the estimator's predictor."""
+    if isinstance(estimator.predictor, RlsPredictor):
+        return "rls"
+    if isinstance(estimator.predictor, BaselinePredictor):
+        return "baseline"
+    return "mlp"
+
+
 def run_closed_loop(
     scenario: Scenario | str,
     controller_config: ControllerConfig,
@@ -152,7 +163,7 @@ def run_closed_loop(
     policy = controller_config.setpoint.policy
     if estimator is None and policy in ESTIMATE_POLICIES:
         raise ValueError(f"policy {policy!r} needs an estimator (EstimatorPipeline), got None")
-    kind = getattr(estimator, "kind", "mlp")
+    kind = estimator_kind(estimator) if estimator is not None else None
     if estimator is not None and policy in ESTIMATE_POLICIES and kind != ESTIMATOR_KIND[policy]:
         raise ValueError(f"policy {policy!r} needs an estimator of kind {ESTIMATOR_KIND[policy]!r}, got {kind!r}")
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
