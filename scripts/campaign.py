@@ -46,10 +46,11 @@ import numpy as np  # noqa: E402
 
 from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK  # noqa: E402
-from ebrake_controller.metrics import MetricSettings, compute_metrics, transitions  # noqa: E402
+from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
+from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND, POLICIES  # noqa: E402
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT, ArtifactError  # noqa: E402
-from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
+from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor, make_predictor  # noqa: E402
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
 from ebrake_sim.aircraft import load_aircraft  # noqa: E402
 from ebrake_sim.runway import OFF_FAMILY, load_scenario  # noqa: E402
@@ -57,7 +58,6 @@ from ebrake_tools.report import strict_json  # noqa: E402
 
 TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
 """Table I of Crocetti et al. 2021, in the table's order."""
-ESTIMATE_POLICIES = ("mlp", "uncertainty_aware")
 OTHER_FIGURES = ("braking_efficiency", "setpoint_rmse", "estimate_rmse", "detection_time", "peak_slip",
                  "locked_time", "fallback_fraction")  # fmt: skip
 STEADY_AFTER = 1.0
@@ -65,17 +65,21 @@ STEADY_AFTER = 1.0
 TRACE_STRIDE = 5
 """Rows kept per trace point in the plots (5 ms at 1 kHz)."""
 
-_pipeline: EstimatorPipeline | None = None
+_pipelines: dict[str, EstimatorPipeline] = {}
+"""The estimators of this worker by kind: ``mlp`` (when the model loads) and ``rls``."""
 
 
 def _init_worker(model: str | None, settings: EstimatorSettings) -> None:
-    """Per worker process: one thread, and the estimator loaded once."""
+    """Per worker process: one thread, and the estimators loaded once."""
     import torch
 
     torch.set_num_threads(1)
-    global _pipeline
-    _pipeline = None if model is None else EstimatorPipeline(load_predictor(model, settings.samples, settings.window),
-                                                             load_aircraft(), settings)  # fmt: skip
+    _pipelines.clear()
+    if model is not None:
+        _pipelines["mlp"] = EstimatorPipeline(load_predictor(model, settings.samples, settings.window),
+                                              load_aircraft(), settings)  # fmt: skip
+    _pipelines["rls"] = EstimatorPipeline(make_predictor("rls", samples=settings.samples, window=settings.window),
+                                          load_aircraft(), settings)  # fmt: skip
 
 
 def _run(task: tuple[str, str, float | None, int, str]) -> dict:
@@ -84,7 +88,8 @@ def _run(task: tuple[str, str, float | None, int, str]) -> dict:
     overrides = {"policy": policy} if fixed is None else {"policy": policy, "fixed_setpoint": fixed}
     config = load_controller_config(**overrides)
     start = time.perf_counter()
-    result = run_closed_loop(scenario, config, _pipeline, seed=seed, actuator=actuator)
+    pipeline = _pipelines.get(ESTIMATOR_KIND.get(policy, "mlp"))
+    result = run_closed_loop(scenario, config, pipeline, seed=seed, actuator=actuator)
     wall = time.perf_counter() - start
     metrics = compute_metrics(result, MetricSettings())
     land = result.landing
@@ -103,8 +108,9 @@ def _run(task: tuple[str, str, float | None, int, str]) -> dict:
         trace["estimate_time"] = est.time.tolist()
         trace["estimate"] = est.optimal_slip[:, 0].tolist()
         trace["normalized_sigma"] = est.normalized_sigma[:, 0].tolist()
-    changes = [{"row": c.row, "wheel": c.wheel, "time": float(land.time[c.row]), "high_to_low": c.high_to_low}
-               for c in transitions(result)]  # fmt: skip
+    changes = [
+        {"row": c.row, **asdict(t)} for c, t in zip(transitions(result), transition_metrics(result), strict=True)
+    ]
     return {
         "scenario": scenario,
         "policy": policy if fixed is None else f"fixed@{fixed:.2f}",
@@ -283,7 +289,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="sensor-noise and MC-dropout seeds")
     parser.add_argument("--fixed", type=float, nargs="+", default=[0.06, 0.08, 0.10, 0.12, 0.14, 0.17],
                         help="set points of the fixed policy")  # fmt: skip
-    parser.add_argument("--policies", nargs="+", default=["mlp", "oracle", "fixed", "uncertainty_aware"])
+    parser.add_argument(
+        "--policies",
+        nargs="+",
+        default=["mlp", "oracle", "fixed", "uncertainty_aware", "kalman"],
+        choices=POLICIES,
+        help="set-point policies (fixed: one run per --fixed set point)",
+    )
     parser.add_argument(
         "--scenarios",
         nargs="+",
@@ -322,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
     except ArtifactError as exc:
         model = None
         notes.append(f"no trained model ({exc}): policies {', '.join(ESTIMATE_POLICIES)} not run")
-    policies = [p for p in args.policies if model is not None or p not in ESTIMATE_POLICIES]
+    policies = [p for p in args.policies if model is not None or ESTIMATOR_KIND.get(p) != "mlp"]
     fixed_names = [f"fixed@{x:.2f}" for x in args.fixed] if "fixed" in policies else []
     tasks = []
     for actuator in args.actuator:

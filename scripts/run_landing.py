@@ -204,10 +204,12 @@ def _run(args: argparse.Namespace) -> int:
     if run.bag is None:
         print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator, **info}, indent=2))
         return 0
+    from ebrake_sim.plant import LandingConfig
     from ebrake_tools.bag_result import result_from_bag
     from ebrake_tools.report import strict_json, write_report
 
-    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed, actuator)
+    stop_speed = float(config.sim_params.get("stop_speed", LandingConfig().stop_speed))
+    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed, actuator, stop_speed)
     metrics = write_report(result, out, info)
     print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator,
                       **strict_json(metrics.as_dict()), **info}, indent=2))  # fmt: skip

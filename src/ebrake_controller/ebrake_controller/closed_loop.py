@@ -22,8 +22,10 @@ import numpy as np
 
 from ebrake_controller.controller import Controller, ControllerConfig
 from ebrake_controller.interfaces import WHEELS
-from ebrake_controller.setpoint import ESTIMATE_POLICIES
+from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND
+from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.pipeline import EstimatorPipeline
+from ebrake_estimator.rls import RlsPredictor
 from ebrake_sim.actuator_presets import actuator_label, actuator_preset, resolve_actuator
 from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.landing import LandingRecorder, LandingResult
@@ -96,8 +98,9 @@ class ClosedLoopResult:
     measured_slip : ndarray, (K + 1, 2)
         Slip the controller formed from the measurement, 1.
     actuator : str
-        Label of the brake actuator: its preset name, or ``time_constant s, rate_limit N m/s`` for
-        one given by parameters.
+        Label of the brake actuator: its preset name, or its values for one given by parameters.
+    stop_speed : float
+        Ground speed that ended the roll, m/s (NaN if unknown).
     """
 
     landing: LandingResult
@@ -109,6 +112,16 @@ class ClosedLoopResult:
     pilot_demand: np.ndarray
     measured_slip: np.ndarray
     actuator: str = ""
+    stop_speed: float = math.nan
+
+
+def estimator_kind(estimator: EstimatorPipeline) -> str:
+    """The kind (``ebrake_estimator.pipeline.KINDS``) of the estimator's predictor."""
+    if isinstance(estimator.predictor, RlsPredictor):
+        return "rls"
+    if isinstance(estimator.predictor, BaselinePredictor):
+        return "baseline"
+    return "mlp"
 
 
 def run_closed_loop(
@@ -156,6 +169,9 @@ def run_closed_loop(
     policy = controller_config.setpoint.policy
     if estimator is None and policy in ESTIMATE_POLICIES:
         raise ValueError(f"policy {policy!r} needs an estimator (EstimatorPipeline), got None")
+    kind = estimator_kind(estimator) if estimator is not None else None
+    if estimator is not None and policy in ESTIMATE_POLICIES and kind != ESTIMATOR_KIND[policy]:
+        raise ValueError(f"policy {policy!r} needs an estimator of kind {ESTIMATOR_KIND[policy]!r}, got {kind!r}")
     scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     preset = actuator or (scenario.actuator if landing_config is None else None)
     aircraft = aircraft if aircraft is not None else load_aircraft()
@@ -218,4 +234,5 @@ def run_closed_loop(
         pilot_demand=table[:, 6],
         measured_slip=table[:, 7:9],
         actuator=label,
+        stop_speed=landing_config.stop_speed,
     )
