@@ -84,6 +84,7 @@ from ebrake_sim.input_guard import (
 from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.startup_parameters import declare_checked
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -147,10 +148,15 @@ class ControllerNode(Node):
         )
         defaults = read_parameters()
         for name, (unit, description) in PARAMETERS.items():
-            self.declare_parameter(
-                name, defaults[name], ParameterDescriptor(description=f"{description} ({unit or '-'})")
+            declare_checked(
+                self, name, defaults[name], ParameterDescriptor(description=f"{description} ({unit or '-'})")
             )
-        p = self.declare_parameter
+
+        def p(name: str, default: object, descriptor: ParameterDescriptor) -> Parameter:
+            # What the loop reads once is declared read-only: a runtime update is refused, not ignored.
+            descriptor.read_only = name in STARTUP_ONLY
+            return declare_checked(self, name, default, descriptor)
+
         self._decimation = p(
             "decimation",
             10,
@@ -169,7 +175,7 @@ class ControllerNode(Node):
             *_wait_param("wait for an input that last did not come in time (lost or late), wall s", 0.002),
         ).value
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
-        self._limits = declare_limits(self)
+        self._limits = declare_limits(self, read_only=True)
         aircraft_file = p("aircraft_file", "", ParameterDescriptor(description="aircraft YAML; empty: P180")).value
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
         self.core = Controller(
@@ -252,8 +258,7 @@ class ControllerNode(Node):
             self.guard.reject("parameter", ",".join(names), value, str(exc))
             self._diagnostics_now()
             return SetParametersResult(successful=False, reason=str(exc))
-        self.core.config = config
-        self.core.policy.params = config.setpoint
+        self.core.reconfigure(config)
         return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------------------------

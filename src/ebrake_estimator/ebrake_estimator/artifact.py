@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import pickle
-import zipfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +16,8 @@ FORMAT = "ebrake.slip_mlp"
 FORMAT_VERSION = 1
 DEFAULT_ARTIFACT = Path(__file__).resolve().parent.parent / "models" / "slip_mlp.pt"
 """The committed artifact in the source tree (``src/ebrake_estimator/models/slip_mlp.pt``)."""
+MAX_ARTIFACT_BYTES = 64 * 2**20
+"""Largest file read as an artifact, bytes (the committed one is 16 kB): a wrong path costs a check, not a load."""
 
 
 class ArtifactError(RuntimeError):
@@ -121,9 +121,14 @@ def load_artifact(path: str | Path = DEFAULT_ARTIFACT, expected_window: int | No
     path = Path(path)
     if not path.is_file():
         raise ArtifactError(path, "file not found" if not path.exists() else "not a regular file")
+    size = path.stat().st_size
+    if size > MAX_ARTIFACT_BYTES:
+        raise ArtifactError(path, f"{size} bytes, more than an artifact can hold ({MAX_ARTIFACT_BYTES} bytes)")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
-    except (RuntimeError, OSError, EOFError, ValueError, pickle.UnpicklingError, zipfile.BadZipFile) as exc:
+    # A file that is not a torch archive can fail anywhere in the decoder (IndexError on a text file, KeyError,
+    # UnicodeDecodeError, ...): every failure to decode is "not readable", never a traceback.
+    except Exception as exc:
         detail = " ".join(str(exc).split())[:200]
         raise ArtifactError(path, f"cannot be read as a torch file ({type(exc).__name__}: {detail})") from exc
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:

@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_estimator.artifact import ArtifactError
@@ -55,6 +56,7 @@ from ebrake_sim.input_guard import (
 )
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.startup_parameters import declare_checked
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 NOTES = {
@@ -99,7 +101,12 @@ class EstimatorNode(Node):
     def __init__(self) -> None:
         super().__init__("estimator")
         defaults = EstimatorSettings()
-        p = self.declare_parameter
+
+        def p(name: str, default: object, descriptor: ParameterDescriptor) -> Parameter:
+            # Every parameter is read once at startup: read-only, so a runtime update is refused, not ignored.
+            descriptor.read_only = True
+            return declare_checked(self, name, default, descriptor)
+
         kind = p(
             "kind",
             "mlp",
@@ -129,7 +136,7 @@ class EstimatorNode(Node):
             "aircraft_file", "", ParameterDescriptor(description="aircraft YAML for the load model; empty: P180")
         ).value
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
-        self._limits = declare_limits(self)
+        self._limits = declare_limits(self, read_only=True)
         self.guard = InputGuard(self.get_logger(), "estimator: inputs")
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
         if kind not in KINDS:
@@ -139,7 +146,10 @@ class EstimatorNode(Node):
         )
         share = Path(get_package_share_directory("ebrake_estimator"))
         path = Path(model_path) if model_path else share / "models" / "slip_mlp.pt"
-        predictor = make_predictor(kind, path, samples=samples, window=window)
+        try:
+            predictor = make_predictor(kind, path, samples=samples, window=window)
+        except ArtifactError as exc:
+            raise ValueError(f"parameter model_path: {exc}") from None
         self.pipeline = EstimatorPipeline(predictor, load_aircraft(aircraft_file or None), settings)
         # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.
         predictor.predict(np.full(2 * window, 0.05))

@@ -33,6 +33,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ebrake_sim.log_throttle import LogThrottle
+from ebrake_sim.startup_parameters import declare_checked
 
 STAMP_SLACK_NS = 1000
 """Tolerance of the stamp of step k around round(k * 1e9 / rate_hz), ns (the simulator's stamps are exact)."""
@@ -260,15 +261,23 @@ LIMIT_DESCRIPTIONS = {
 }
 
 
-def declare_limits(node: Node, prefix: str = "limits.") -> MeasurementLimits:
-    """Declare the ``limits.*`` parameters on ``node`` and return them as :class:`MeasurementLimits`."""
+def declare_limits(node: Node, prefix: str = "limits.", read_only: bool = False) -> MeasurementLimits:
+    """Declare the ``limits.*`` parameters on ``node`` and return them as :class:`MeasurementLimits`.
+
+    Raises
+    ------
+    ValueError
+        A value of the wrong type or outside its range, naming the parameter (see ``declare_checked``).
+    """
     defaults = MeasurementLimits()
     values = {}
     for name, (description, low, high) in LIMIT_DESCRIPTIONS.items():
         descriptor = ParameterDescriptor(
-            description=description, floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]
+            description=description,
+            floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+            read_only=read_only,
         )
-        values[name] = float(node.declare_parameter(prefix + name, getattr(defaults, name), descriptor).value)
+        values[name] = float(declare_checked(node, prefix + name, getattr(defaults, name), descriptor).value)
     return MeasurementLimits(**values)
 
 
