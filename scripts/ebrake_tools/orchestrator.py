@@ -14,6 +14,7 @@ a node, set parameters); a node a hook stops on purpose is not a failure of the 
 
 from __future__ import annotations
 
+import secrets
 import sys
 import time
 from collections.abc import Sequence
@@ -387,6 +388,8 @@ def _run(
         group.add(graph_recorder(bag, env, group.log_dir).start())
         listeners += 1
     seed = {"seed": config.seed}
+    # The simulator applies only commands carrying this run's session (an impostor in the domain cannot brake).
+    session = {"session": secrets.randbelow(2**63 - 1) + 1}
     # The estimator and the controller check each message's stamp against its step at the plant rate.
     rate = {"rate_hz": float(config.sim_params["rate_hz"])} if "rate_hz" in config.sim_params else {}
     group.start(
@@ -402,17 +405,19 @@ def _run(
         "controller_node",
         env,
         node_name="controller",
-        params={"policy": config.policy, **rate, **config.controller_params},
+        params={"policy": config.policy, **session, **rate, **config.controller_params},
         extra_args=_remap_args(config.remaps.get("controller", ())),
     )
     run = GraphRun(config, group, env, node, statuses, bag)
     try:
-        return _roll(config, run, executor, listeners)
+        return _roll(config, run, executor, listeners, session)
     finally:
         _call_hooks(config.hooks, "finish", run)
 
 
-def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: int) -> GraphRunResult:
+def _roll(
+    config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: int, session: dict[str, int]
+) -> GraphRunResult:
     group, env, node, statuses, bag = run.group, run.env, run.node, run.statuses, run.bag
     seed = {"seed": config.seed}
     _call_hooks(config.hooks, "before_sim", run)
@@ -427,6 +432,7 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
             "min_subscribers": listeners,
             **({"actuator": config.actuator} if config.actuator else {}),
             **seed,
+            **session,
             **config.sim_params,
         },
         extra_args=_remap_args(config.remaps.get("sim", ())),

@@ -7,15 +7,29 @@ Each test fails on the code before the fix it covers (see docs/faults.md, "Forge
 
 from __future__ import annotations
 
+import time
+
+import numpy as np
 import pytest
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 
 from ebrake_controller.controller import Controller
 from ebrake_controller.controller_node import ControllerNode
 from ebrake_controller.parameters import load_controller_config
+from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.landing import LandingConfig, Plant
+from ebrake_sim.landing import LandingConfig, Measurement, Plant, simulate_landing
+from ebrake_sim.laws import SlipPI
+from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
+from ebrake_tools.processes import start_node
+
+SIM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 
 # -- 15. startup parameter errors: one line naming the parameter and its range, exit status 2 -------------
 
@@ -86,3 +100,136 @@ def test_startup_only_controller_parameter_is_read_only_and_refused(ros_domain, 
         assert node.guard.counts[f"parameter {name}"] == 1  # logged and counted
     finally:
         node.destroy_node()
+
+
+# -- 8 and 9: an impostor on /brake_command; a command answering a step the plant has not reached ----------
+
+SESSION, IMPOSTOR_TORQUE, RATE_HZ, MAX_TIME = 0x5EC2E7_0F_5E55_1011, 8000.0, 200.0, 1.0
+EARLY = {40, 90}
+"""Steps k after which the test controller answers k + 1 at once (as the controller does on measurements forged
+for step k + 1) and then leaves the real step k + 1 unanswered (it rejects its measurements as duplicates)."""
+EARLY_TORQUE = (1234.0, 2345.0)
+
+
+def _slip_law() -> SlipPI:
+    return SlipPI(target_slip=0.1, wheel_radius=load_aircraft().wheel_radius, kp=2.0e4, ki=2.0e5, max_torque=8000.0)
+
+
+class _EarlyAt:
+    """Reference law: ``law``, except EARLY_TORQUE at each step k + 1 for k in EARLY (law state evolves as on ROS)."""
+
+    def __init__(self, law: SlipPI) -> None:
+        self.law = law
+
+    def __call__(self, m: Measurement) -> tuple[float, float]:
+        command = self.law(m)
+        return EARLY_TORQUE if m.step - 1 in EARLY else command
+
+
+def test_sim_applies_only_the_paired_controller_and_early_answers(ros_env, test_node, tmp_path):
+    sim = start_node(
+        "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
+        params={"scenario": "Dry", "seed": 3, "rate_hz": RATE_HZ, "max_time": MAX_TIME, "session": SESSION,
+                "lockstep_timeout": 2.0, "min_subscribers": 1, "start_timeout": 30.0},
+    )  # fmt: skip
+    speeds: dict[int, GroundSpeed] = {}
+    wheels: dict[int, WheelStates] = {}
+    truths: dict[int, GroundTruth] = {}
+    statuses: list[SimStatus] = []
+    diagnostics: list[DiagnosticArray] = []
+    node = test_node
+    node.create_subscription(GroundSpeed, "/ground_speed", lambda m: speeds.__setitem__(m.step, m), SIM_QOS)
+    node.create_subscription(WheelStates, "/wheel_states", lambda m: wheels.__setitem__(m.step, m), SIM_QOS)
+    node.create_subscription(GroundTruth, "/ground_truth", lambda m: truths.__setitem__(m.step, m), SIM_QOS)
+    node.create_subscription(SimStatus, "/sim_status", statuses.append, SIM_QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 10)
+    impostor = node.create_publisher(BrakeCommand, "/brake_command", SIM_QOS)
+    controller = node.create_publisher(BrakeCommand, "/brake_command", SIM_QOS)
+    law = _slip_law()
+    answered, deadline = -1, time.monotonic() + 120.0
+    try:
+        while not (statuses and statuses[-1].state != SimStatus.STATE_RUNNING):
+            assert time.monotonic() < deadline, sim.log_tail()
+            assert sim.returncode in (None, 0), sim.log_tail()
+            rclpy.spin_once(node, timeout_sec=0.01)
+            k = answered + 1
+            if k in speeds and k in wheels:
+                s, w = speeds.pop(k), wheels.pop(k)
+                m = Measurement(k, k * (1.0 / RATE_HZ), s.speed, tuple(w.angular_rate.tolist()),
+                                tuple(w.brake_torque.tolist()))  # fmt: skip
+                torque = law(m)
+                answered = k
+                # The impostor answers first, at full torque, without the session (or with a guessed one).
+                impostor.publish(BrakeCommand(step=k, session=k % 2, torque=[IMPOSTOR_TORQUE] * 2))
+                if k in EARLY:  # sent first: it certainly reaches the plant while it is at step k
+                    controller.publish(BrakeCommand(step=k + 1, session=SESSION, torque=list(EARLY_TORQUE)))
+                if k - 1 not in EARLY:  # else answered early, before the plant was there
+                    controller.publish(BrakeCommand(step=k, session=SESSION, torque=list(torque)))
+        assert sim.wait(timeout=10.0) == 0, sim.log_tail()
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end and statuses[-1].step not in truths:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        sim.stop()
+    reference = simulate_landing("Dry", None, _EarlyAt(_slip_law()), LandingConfig(rate_hz=RATE_HZ, max_time=MAX_TIME),
+                                 seed=3)  # fmt: skip
+    final = statuses[-1]
+    assert final.missed_steps == 0, "an early answer cost the plant a lockstep_timeout"
+    assert final.step == len(reference) - 1
+    applied = np.array([list(truths[k].brake_torque) for k in range(len(reference))])
+    assert np.array_equal(applied, reference.torque), "the impostor's command (or a wrong one) was applied"
+    # Every step's impostor command was counted (the sim's final line; /diagnostics carries the same counters).
+    assert f"foreign {final.step}, early {len(EARLY)}," in sim.log_tail(), sim.log_tail()
+    counters = {kv.key: kv.value for kv in diagnostics[-1].status[0].values}
+    assert int(counters["foreign_commands"]) > 0, counters
+
+
+# -- 7. forged /clock: negative (rclpy's handler raises) and far ahead (would be a step 2**31 s away) -------
+
+
+def _spin_until(node, predicate, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        rclpy.spin_once(node, timeout_sec=0.02)
+    return True
+
+
+def _counters(diagnostics: list[DiagnosticArray], name: str) -> dict[str, str]:
+    entries = [s for d in diagnostics for s in d.status if s.name == name]
+    return {kv.key: kv.value for kv in entries[-1].values} if entries else {}
+
+
+def test_forged_clock_neither_kills_the_nodes_nor_becomes_a_step(ros_env, test_node, launcher):
+    node = test_node
+    estimator = launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator")
+    controller = launcher.start("ebrake_controller", "controller_node", ros_env, node_name="controller",
+                                params={"policy": "fixed"})  # fmt: skip
+    commands: list[BrakeCommand] = []
+    diagnostics: list[DiagnosticArray] = []
+    node.create_subscription(BrakeCommand, "/brake_command", commands.append, SIM_QOS)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diagnostics.append, 100)
+    speed = node.create_publisher(GroundSpeed, "/ground_speed", SIM_QOS)
+    wheels = node.create_publisher(WheelStates, "/wheel_states", SIM_QOS)
+    clock = node.create_publisher(Clock, "/clock", SIM_QOS)
+    wait_for_publishers(node, "/brake_command", 1, timeout=60.0)  # the controller heard its inputs
+    wait_for_subscribers(node, "/ground_speed", 2, timeout=60.0)  # and the estimator is up
+    forged = [Clock(clock=Time(sec=-1)), Clock(clock=Time(sec=2**31 - 1)), Clock(clock=Time(sec=5, nanosec=2**32 - 1))]
+    for msg in forged:  # apart: the /clock readers keep the newest message only
+        clock.publish(msg)
+        _spin_until(node, lambda: False, 0.5)
+    assert estimator.returncode is None, estimator.log_tail()
+    assert controller.returncode is None, controller.log_tail()
+    assert not commands, [c.step for c in commands]  # no step was made of a forged tick
+    # The graph still runs: step 0 is measured and answered.
+    speed.publish(GroundSpeed(step=0, speed=60.0))
+    wheels.publish(WheelStates(step=0, angular_rate=[200.0, 200.0], brake_torque=[0.0, 0.0]))
+    assert _spin_until(node, lambda: any(c.step == 0 for c in commands), 10.0), controller.log_tail()
+    ctl = _counters(diagnostics, "controller: inputs")
+    est = _counters(diagnostics, "estimator: inputs")
+    assert int(ctl.get("rejected /clock clock (ros time)", 0)) >= 1, ctl  # rclpy's handler, guarded
+    assert int(ctl.get("rejected /clock clock", 0)) >= 1, ctl  # the controller's own step announcements
+    assert int(est.get("rejected /clock clock (ros time)", 0)) >= 1, est
+    for log in (estimator.log_tail(), controller.log_tail()):
+        assert "negative time" in log and "beyond the longest roll" in log, log

@@ -69,6 +69,7 @@ from ebrake_estimator.estimate import STATUS_INVALID, USABLE_STATUSES, SlipEstim
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, WheelStates
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.clock_guard import clock_problem, guard_time_source
 from ebrake_sim.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
@@ -105,10 +106,23 @@ DIAGNOSTICS_EVERY = 100
 """Answered steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
 SPEED, WHEELS, ESTIMATES, CLOCK = "/ground_speed", "/wheel_states", "/friction_estimate", "/clock"
-STARTUP_ONLY = ("decimation", "lockstep", "input_wait", "lost_input_wait", "rate_hz", "aircraft_file", "use_sim_time")
+STARTUP_ONLY = (
+    "decimation",
+    "lockstep",
+    "input_wait",
+    "lost_input_wait",
+    "rate_hz",
+    "session",
+    "aircraft_file",
+    "use_sim_time",
+)
 STATUS_MAX = STATUS_INVALID
 """Highest FrictionEstimate.STATUS_* value."""
 STAMP_SLACK_S = 1e-6
+MIN_LOCKSTEP_TIMEOUT_S = 0.001
+"""Lowest ``lockstep_timeout`` of the simulator, wall s: in lockstep it passes at most one unanswered step per this."""
+TICK_SLACK_STEPS = 20
+"""Wall clock: steps a /clock tick may lead the newest step known (ticks come every 10 ms of sim time there)."""
 IN_TIME_AGAIN = 3
 """Consecutive in-time arrivals after which a lost or late input is waited for in full again."""
 
@@ -175,6 +189,14 @@ class ControllerNode(Node):
             *_wait_param("wait for an input that last did not come in time (lost or late), wall s", 0.002),
         ).value
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
+        session = p(
+            "session",
+            0,
+            ParameterDescriptor(
+                description="sender id put in every /brake_command, agreed with the simulator's session, 1",
+                integer_range=[IntegerRange(from_value=0, to_value=2**63 - 1)],
+            ),
+        ).value
         self._limits = declare_limits(self, read_only=True)
         aircraft_file = p("aircraft_file", "", ParameterDescriptor(description="aircraft YAML; empty: P180")).value
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
@@ -192,9 +214,11 @@ class ControllerNode(Node):
             on_reject=self._diagnostics_now,
         )
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        guard_time_source(self, self.guard, on_reject=self._diagnostics_now)
 
         self._pending: _Pending | None = None
         self._answered = -1
+        self._answered_wall = time.monotonic()
         self._tick: tuple[int, float] | None = None  # newest /clock step not answered, its sim time, s
         self.unmeasured_answers = 0
         self._last_step = {SPEED: -1, WHEELS: -1}
@@ -205,7 +229,7 @@ class ControllerNode(Node):
         self._in_time = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
         self.timeouts = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
         self._truth: dict[int, tuple[float, float]] = {}
-        self._msg = BrakeCommand()
+        self._msg = BrakeCommand(session=session)
         self._log_throttle = LogThrottle()
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub = None  # created once the inputs are matched (see wait_for_inputs)
@@ -306,13 +330,31 @@ class ControllerNode(Node):
 
     def _on_clock(self, msg: Clock) -> None:
         stamp = msg.clock
+        if (why := clock_problem(msg)) is not None:
+            self.guard.reject(CLOCK, "clock", stamp_seconds(stamp), why)
+            return
         k = round(self._step_clock.rate_hz * stamp_seconds(stamp))
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        if why is None and k > (reach := self._tick_reach()):
+            why = f"ahead of step {reach}, the furthest the plant can be since the last answer: in the future"
         if why is not None:
             self.guard.reject(CLOCK, "clock", stamp_seconds(stamp), f"not the time of a plant step: {why}", k)
             return
         if k > self._answered and (self._tick is None or k > self._tick[0]):
             self._tick = (k, stamp_seconds(stamp))
+
+    def _tick_reach(self) -> int:
+        """Furthest plant step a /clock tick can announce now: the newest step known plus what the plant can add.
+
+        In lockstep the plant passes an unanswered step only after its ``lockstep_timeout`` (>= 1 ms); in wall
+        clock it moves one step a period. A tick beyond is forged: answered, it would make every real step up
+        to it "late".
+        """
+        known = max(self._answered, *self._last_step.values())
+        since = time.monotonic() - self._answered_wall
+        if self._lockstep:
+            return known + 1 + int(since / MIN_LOCKSTEP_TIMEOUT_S)
+        return known + TICK_SLACK_STEPS + int(since * self._step_clock.rate_hz)
 
     def _pending_from_tick(self) -> _Pending | None:
         """A step for the newest /clock tick not yet answered (nor being assembled), None if there is none."""
@@ -484,7 +526,7 @@ class ControllerNode(Node):
         if pending is None:
             return
         k = pending.step
-        self._answered = k
+        self._answered, self._answered_wall = k, time.monotonic()
         missing = self._missing(pending)
         all_timely = all(self._timely.values())
         if missing or not all_timely:

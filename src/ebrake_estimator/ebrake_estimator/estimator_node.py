@@ -42,6 +42,7 @@ from ebrake_estimator.estimate import SlipEstimate
 from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.clock_guard import guard_time_source
 from ebrake_sim.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
@@ -139,6 +140,7 @@ class EstimatorNode(Node):
         self._limits = declare_limits(self, read_only=True)
         self.guard = InputGuard(self.get_logger(), "estimator: inputs")
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
+        guard_time_source(self, self.guard, on_reject=self._diagnostics_now)
         if kind not in KINDS:
             raise ValueError(f"parameter kind must be one of {KINDS}, got {kind!r}")
         settings = EstimatorSettings(

@@ -6,6 +6,7 @@ uint8 MODE_RELEASED=3         # wheel-rate or speed data lost: released to pilot
 
 std_msgs/Header header        # stamp: sim time of the measurement this command answers
 uint64 step                   # plant step index this command answers, 1
+uint64 session                # sender id agreed at start-up with the simulator (its `session` parameter), 1
 float64[2] torque             # commanded brake torque [left, right], N m, 0 <= torque <= pilot_demand
 float64 pilot_demand          # pilot's brake torque demand per wheel, N m
 float64[2] slip_setpoint      # slip set point in use [left, right], 1

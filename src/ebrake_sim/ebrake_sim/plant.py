@@ -75,6 +75,8 @@ MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 100000.0
 """Range of ``LandingConfig.rate_hz``, Hz."""
 MIN_STOP_SPEED = 0.5
 """Lowest ``LandingConfig.stop_speed``, m/s: below it slip is noise and the sub-step count explodes."""
+MAX_TIME_S = 3600.0
+"""Longest roll the simulator node runs (upper end of its ``max_time``), s: no plant time lies beyond it."""
 
 
 @dataclass(frozen=True)

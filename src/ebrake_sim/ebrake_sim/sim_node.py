@@ -55,7 +55,7 @@ from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.input_guard import DIAGNOSTICS_TOPIC, InputGuard, StepClock, guard_parameters
 from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
 from ebrake_sim.log_throttle import LogThrottle
-from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
+from ebrake_sim.plant import MAX_RATE_HZ, MAX_TIME_S, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
 from ebrake_sim.shutdown import StopSignals
@@ -73,6 +73,8 @@ SERVICE_EVERY = 256
 """Steps between two turns of the executor (parameter services, graph events) during the roll."""
 STATUS_EVERY = 100
 """Steps between two RUNNING /sim_status messages (progress only; the final status is always sent)."""
+EARLY_STEPS = 10
+"""Lockstep: a command this many steps ahead of the plant at most is kept until the plant gets there."""
 WALL_CLOCK_PERIOD_S = 0.01
 """Wall-clock mode: sim time between two /clock messages, s (lockstep sends one every step)."""
 
@@ -108,11 +110,15 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "min_subscribers": (1, ParameterDescriptor(
         description="subscribers on /wheel_states to wait for before step 0, 1",
         integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])),
+    "session": (0, ParameterDescriptor(
+        description="sender id of the paired controller: only a /brake_command carrying it is applied, 1 (0: the"
+        " default a hand-started controller sends; run_graph draws a random one per run)",
+        integer_range=[IntegerRange(from_value=0, to_value=2**63 - 1, step=1)])),
     "sensor_noise": (True, ParameterDescriptor(
         description="sensor noise and encoder quantization on (false: ideal sensors, truth runs)")),
     "max_time": (120.0, ParameterDescriptor(
         description="sim time after which a roll that has not stopped is aborted, s",
-        floating_point_range=_float_range(0.001, 3600.0))),
+        floating_point_range=_float_range(0.001, MAX_TIME_S))),
     "stop_speed": (5.0, ParameterDescriptor(
         description="ground speed that ends the roll, m/s", floating_point_range=_float_range(MIN_STOP_SPEED, 100.0))),
     "touchdown_speed": (0.0, ParameterDescriptor(
@@ -195,6 +201,7 @@ class SimNode(Node):
         self._lockstep_timeout = p["lockstep_timeout"]
         self._start_timeout = p["start_timeout"]
         self._min_subscribers = p["min_subscribers"]
+        self._session = p["session"]
         aircraft_file = Path(p["aircraft_file"]) if p["aircraft_file"] else None
         if p["actuator"]:
             check_preset_name(p["actuator"])
@@ -244,6 +251,11 @@ class SimNode(Node):
         self.missed_steps = 0
         self.rejected_commands = 0
         self.stale_commands = 0
+        self.foreign_commands = 0
+        """Commands from another sender than the paired controller (``session`` differs), ignored."""
+        self.early_commands = 0
+        """Lockstep: commands that came before the plant reached their step, applied when it did."""
+        self._early: dict[int, tuple[float, float]] = {}
         self.schedule: SkipAheadSchedule | None = None
         """Wall-clock mode: the step schedule (deadline misses and slip), set when the roll starts."""
         # One throttle for all per-step warnings (missed, overrun): at most one a second.
@@ -271,16 +283,31 @@ class SimNode(Node):
     def _on_command(self, msg: BrakeCommand) -> None:
         k = self.plant.step_index
         step = msg.step
+        if msg.session != self._session:
+            # Checked first: a foreign command must not take the step from the paired controller's.
+            self.foreign_commands += 1
+            self.guard.reject(COMMAND_TOPIC, "session", msg.session, "not the paired controller's: ignored", k)
+            return
+        if self._mode == "lockstep" and k < step <= k + EARLY_STEPS:
+            # Answered before the plant got there (the controller took measurements forged for a future
+            # step): applied when the plant reaches that step instead of costing it a lockstep_timeout.
+            if len(self._early) < EARLY_STEPS:
+                self._early.setdefault(step, (float(msg.torque[0]), float(msg.torque[1])))
+            return
         fresh = step == k if self._mode == "lockstep" else self._newest_step < step <= k
         if not fresh:
             self.stale_commands += 1
-            self.guard.reject(COMMAND_TOPIC, "step", step, f"stale: the plant is at step {k}, command ignored", k)
+            why = "in the future" if step > k else "stale"
+            self.guard.reject(COMMAND_TOPIC, "step", step, f"{why}: the plant is at step {k}, command ignored", k)
             return
+        self._apply(step, (float(msg.torque[0]), float(msg.torque[1])))
+
+    def _apply(self, step: int, torque: tuple[float, float]) -> None:
+        """Take the command answering ``step``: the valid command from now on, or rejected (the last one held)."""
         self._newest_step = step
         self._answered = True
-        torque = msg.torque
         for i in (0, 1):
-            value = float(torque[i])
+            value = torque[i]
             if not 0.0 <= value <= self._max_torque:  # also False for NaN
                 self.rejected_commands += 1
                 why = "not a finite number" if not math.isfinite(value) else f"outside [0, {self._max_torque:g}] N m"
@@ -292,7 +319,7 @@ class SimNode(Node):
                     step,
                 )
                 return
-        self._valid_command = (float(torque[0]), float(torque[1]))
+        self._valid_command = torque
 
     def _wait_commands(self, timeout: float) -> None:
         """Block up to ``timeout`` wall seconds for /brake_command messages, then handle them.
@@ -370,6 +397,8 @@ class SimNode(Node):
 
     def _publish_diagnostics(self, ns: int) -> None:
         extra = {"missed_steps": self.missed_steps, "stale_commands": self.stale_commands}
+        extra["foreign_commands"] = self.foreign_commands
+        extra["early_commands"] = self.early_commands
         extra["deadline_misses"] = self.deadline_misses
         extra["schedule_slip_s"] = round(self.schedule_slip, 6)
         self._pub_diag.publish(self.guard.diagnostics(ns, extra))
@@ -452,7 +481,8 @@ class SimNode(Node):
             f" stopping distance {plant.stopping_distance:.2f} m, time {plant.stopping_time:.3f} s;"
             f" {steps / wall if wall > 0 else math.inf:.0f} steps/s wall,"
             f" {busy / max(steps, 1) * 1e6:.0f} us/step busy in the sim; missed {self.missed_steps},"
-            f" rejected {self.rejected_commands}, stale {self.stale_commands}, deadline misses {self.deadline_misses},"
+            f" rejected {self.rejected_commands}, stale {self.stale_commands},"
+            f" foreign {self.foreign_commands}, early {self.early_commands}, deadline misses {self.deadline_misses},"
             f" schedule slip {self.schedule_slip:.6f} s"
         )
         return 1 if plant.reason not in (REASON_STOPPED, "max_time") else 0
@@ -460,9 +490,17 @@ class SimNode(Node):
     def _run_lockstep(self) -> None:
         plant, timeout = self.plant, self._lockstep_timeout
         running = SimStatus.STATE_RUNNING
+        early = self._early
         while not plant.finished:
             self._answered = False
             self._publish_step(running)
+            if early:
+                k = plant.step_index
+                for old in [step for step in early if step < k]:
+                    del early[old]
+                if k in early:
+                    self.early_commands += 1
+                    self._apply(k, early.pop(k))
             deadline = time.monotonic() + timeout
             while not self._answered:
                 remaining = deadline - time.monotonic()
