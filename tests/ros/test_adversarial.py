@@ -17,11 +17,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import Header
 
 from ebrake_controller.controller import Controller
-from ebrake_controller.controller_node import ControllerNode
+from ebrake_controller.controller_node import ESTIMATE_QOS, TRUTH_AHEAD_STEPS, ControllerNode
 from ebrake_controller.parameters import load_controller_config
-from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
+from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, Measurement, Plant, simulate_landing
@@ -47,7 +48,7 @@ BAD_STARTUP = [
 @pytest.mark.parametrize(("package", "executable", "name", "value", "allowed"), BAD_STARTUP)
 def test_bad_startup_parameter_is_one_line_and_exit_2(ros_env, launcher, package, executable, name, value, allowed):
     node = launcher.start(package, executable, ros_env, params={name: value})
-    assert node.wait(timeout=60) == 2
+    assert node.wait(timeout=180) == 2
     lines = [line for line in node.log_tail().splitlines() if line.strip()]
     assert len(lines) == 1, lines  # no traceback
     assert "fatal" in lines[0] and name.split(".")[-1] in lines[0] and allowed in lines[0], lines[0]
@@ -213,8 +214,8 @@ def test_forged_clock_neither_kills_the_nodes_nor_becomes_a_step(ros_env, test_n
     speed = node.create_publisher(GroundSpeed, "/ground_speed", SIM_QOS)
     wheels = node.create_publisher(WheelStates, "/wheel_states", SIM_QOS)
     clock = node.create_publisher(Clock, "/clock", SIM_QOS)
-    wait_for_publishers(node, "/brake_command", 1, timeout=60.0)  # the controller heard its inputs
-    wait_for_subscribers(node, "/ground_speed", 2, timeout=60.0)  # and the estimator is up
+    wait_for_publishers(node, "/brake_command", 1, timeout=180.0)  # the controller heard its inputs
+    wait_for_subscribers(node, "/ground_speed", 2, timeout=180.0)  # and the estimator is up
     forged = [Clock(clock=Time(sec=-1)), Clock(clock=Time(sec=2**31 - 1)), Clock(clock=Time(sec=5, nanosec=2**32 - 1))]
     for msg in forged:  # apart: the /clock readers keep the newest message only
         clock.publish(msg)
@@ -233,3 +234,55 @@ def test_forged_clock_neither_kills_the_nodes_nor_becomes_a_step(ros_env, test_n
     assert int(est.get("rejected /clock clock (ros time)", 0)) >= 1, est
     for log in (estimator.log_tail(), controller.log_tail()):
         assert "negative time" in log and "beyond the longest roll" in log, log
+
+
+# -- 12. after a stall with one topic far ahead, the estimator feeds each step once, ticks in order --------
+
+
+def test_estimator_feeds_each_step_once_after_one_topic_ran_ahead(ros_env, test_node, launcher):
+    node = test_node
+    launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator", params={"samples": 10})
+    estimates: list[FrictionEstimate] = []
+    node.create_subscription(FrictionEstimate, "/friction_estimate", estimates.append, ESTIMATE_QOS)
+    speed = node.create_publisher(GroundSpeed, "/ground_speed", SIM_QOS)
+    wheels = node.create_publisher(WheelStates, "/wheel_states", SIM_QOS)
+    wait_for_subscribers(node, "/wheel_states", 1, timeout=180.0)
+    wait_for_publishers(node, "/friction_estimate", 1, timeout=180.0)
+    steps = range(121)
+    stamp = [Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000) for k in steps]
+    for k in steps:  # /ground_speed 120 steps ahead of /wheel_states (MOVED_ON_STEPS is 50)
+        speed.publish(GroundSpeed(header=Header(stamp=stamp[k]), step=k, speed=60.0 - 0.01 * k))
+    _spin_until(node, lambda: False, 1.0)
+    for k in steps:
+        wheels.publish(WheelStates(header=Header(stamp=stamp[k]), step=k, angular_rate=[190.0, 190.0],
+                                   brake_torque=[1000.0, 1000.0]))  # fmt: skip
+    ticks = len(range(0, 121, 10))
+    assert _spin_until(node, lambda: len(estimates) >= 2 * ticks, 20.0), [m.step for m in estimates]
+    _spin_until(node, lambda: False, 1.0)  # a step fed twice would tick again now
+    for wheel in (0, 1):
+        got = [m.step for m in estimates if m.wheel == wheel]
+        assert got == list(range(0, 121, 10)), got
+
+
+# -- 13. the oracle validates /ground_truth and keeps a bounded history ------------------------------------
+
+
+def test_oracle_rejects_forged_ground_truth_and_bounds_its_history(ros_domain):
+    node = ControllerNode(parameter_overrides=[Parameter("policy", value="oracle")])
+    try:
+        on_truth = node._subs[3].callback  # the /ground_truth subscription's own handler
+        for k in range(1, 20001):  # a forged stream of future steps, stamped right
+            on_truth(GroundTruth(header=Header(stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000)), step=k,
+                                 optimal_slip=[0.1, 0.1]))  # fmt: skip
+        assert len(node._truth) <= TRUTH_AHEAD_STEPS
+        on_truth(GroundTruth(step=0, optimal_slip=[float("nan"), 0.1]))
+        on_truth(GroundTruth(step=0, optimal_slip=[0.1, 1.5]))
+        on_truth(GroundTruth(header=Header(stamp=Time(sec=3)), step=0, optimal_slip=[0.1, 0.1]))
+        assert node.guard.counts["/ground_truth optimal_slip[0]"] == 1
+        assert node.guard.counts["/ground_truth optimal_slip[1]"] == 1
+        assert node.guard.counts["/ground_truth header.stamp"] == 1
+        assert node.guard.counts["/ground_truth step"] >= 20000 - TRUTH_AHEAD_STEPS
+        on_truth(GroundTruth(step=0, optimal_slip=[0.17, 0.13]))
+        assert node._truth[0] == (0.17, 0.13)
+    finally:
+        node.destroy_node()

@@ -105,7 +105,13 @@ IDLE_WAIT_S = 0.05
 DIAGNOSTICS_EVERY = 100
 """Answered steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
-SPEED, WHEELS, ESTIMATES, CLOCK = "/ground_speed", "/wheel_states", "/friction_estimate", "/clock"
+SPEED, WHEELS, ESTIMATES, CLOCK, TRUTH = (
+    "/ground_speed",
+    "/wheel_states",
+    "/friction_estimate",
+    "/clock",
+    "/ground_truth",
+)
 STARTUP_ONLY = (
     "decimation",
     "lockstep",
@@ -123,6 +129,8 @@ MIN_LOCKSTEP_TIMEOUT_S = 0.001
 """Lowest ``lockstep_timeout`` of the simulator, wall s: in lockstep it passes at most one unanswered step per this."""
 TICK_SLACK_STEPS = 20
 """Wall clock: steps a /clock tick may lead the newest step known (ticks come every 10 ms of sim time there)."""
+TRUTH_AHEAD_STEPS = 100
+"""Oracle: steps of ground truth kept ahead of the newest step known (bounds its memory against a forged stream)."""
 IN_TIME_AGAIN = 3
 """Consecutive in-time arrivals after which a lost or late input is waited for in full again."""
 
@@ -249,7 +257,7 @@ class ControllerNode(Node):
         ]
         if self.core.config.setpoint.policy == "oracle":
             # Only the oracle reads the truth; the other policies skip 1 kHz of messages they would drop.
-            subs.append(self.create_subscription(GroundTruth, "/ground_truth", self._on_truth, QOS))
+            subs.append(self.create_subscription(GroundTruth, TRUTH, self._on_truth, QOS))
         self._subs = subs
         self._clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
         self.waiter = SubscriptionWaiter(self, subs)
@@ -428,7 +436,27 @@ class ControllerNode(Node):
         self._newest_tick[wheel] = k
 
     def _on_truth(self, msg: GroundTruth) -> None:
-        self._truth[msg.step] = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
+        """Oracle: keep the true optimal slip of a step not yet answered; anything a plant cannot send is rejected."""
+        k, stamp = msg.step, msg.header.stamp
+        field, value = "header.stamp", stamp_seconds(stamp)
+        why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        if why is None:
+            field, value = "step", k
+            reach = max(self._answered, *self._last_step.values()) + TRUTH_AHEAD_STEPS
+            if k <= self._answered:
+                why = f"late: step {self._answered} already answered"
+            elif k > reach:
+                why = f"ahead of step {reach}, {TRUTH_AHEAD_STEPS} past the newest step known: in the future"
+            elif len(self._truth) >= TRUTH_AHEAD_STEPS and k not in self._truth:
+                why = f"{len(self._truth)} steps of truth already waiting: history full"
+        slip = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
+        for i in (0, 1):
+            if why is None and not 0.0 < slip[i] < 1.0:  # also False for NaN
+                field, value, why = f"optimal_slip[{i}]", slip[i], "not a finite slip in (0, 1)"
+        if why is not None:
+            self.guard.reject(TRUTH, field, value, why, k)
+            return
+        self._truth[k] = slip
 
     def _take_queued(self) -> None:
         """Wall-clock mode: hand the inputs taken since the last call to the step logic, skipping a backlog.

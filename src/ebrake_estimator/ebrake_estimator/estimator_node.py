@@ -193,10 +193,14 @@ class EstimatorNode(Node):
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
         if why is not None:
             self.guard.reject(topic, "header.stamp", stamp_seconds(stamp), why, k)
-            if k in self._open or k == self._last[topic] + 1:
+            if k in self._open or (k == self._last[topic] + 1 and k > self._last_fed):
                 return self._open.setdefault(k, [None, None, self._step_clock.time(k)]), False
             return None, False
-        if (why := step_problem(k, self._last[topic])) is not None:
+        if (why := step_problem(k, self._last[topic])) is None and k <= self._last_fed and k not in self._open:
+            # Fed already (with this part missing, once the other topic had moved on): feeding it again
+            # would repeat the step with half its data NaN and republish its tick out of order.
+            why = f"late: step {self._last_fed} already fed"
+        if why is not None:
             self.guard.reject(topic, "step", k, why, k)
             return None, False
         self._last[topic] = k
