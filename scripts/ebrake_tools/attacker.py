@@ -122,8 +122,7 @@ class AttackerHook:
         self.summary_path: Path | None = None
 
     def before_sim(self, run) -> None:
-        from ebrake_tools.graph import wait_for_subscribers
-        from ebrake_tools.processes import NodeProcess
+        from ebrake_tools.processes import NodeProcess, wait_until
 
         self.summary_path = Path(run.config.out_dir) / "attacker.json"
         env = dict(run.env)
@@ -132,7 +131,10 @@ class AttackerHook:
                 "--rate", str(self.rate_hz), "--summary", str(self.summary_path)]  # fmt: skip
         run.group.add(NodeProcess("attacker", argv, env, run.group.log_dir / "attacker.log").start())
         # The attacker listens to /wheel_states: one more reader the simulator's start gate does not wait for.
-        wait_for_subscribers(run.node, "/wheel_states", 3 + (run.bag is not None), 120.0)
+        # The graph cache is filled by discovery, so counting needs no executor turn.
+        readers = 3 + (run.bag is not None)
+        if not wait_until(lambda: run.node.count_subscribers("/wheel_states") >= readers, 120.0, 0.05):
+            raise TimeoutError("the attacker did not subscribe to /wheel_states within 120 s")
 
     @property
     def sent(self) -> dict:

@@ -202,7 +202,7 @@ def _counters(diagnostics: list[DiagnosticArray], name: str) -> dict[str, str]:
     return {kv.key: kv.value for kv in entries[-1].values} if entries else {}
 
 
-def test_forged_clock_neither_kills_the_nodes_nor_becomes_a_step(ros_env, test_node, launcher):
+def test_forged_clock_and_huge_frame_id_neither_kill_the_nodes_nor_become_a_step(ros_env, test_node, launcher):
     node = test_node
     estimator = launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator")
     controller = launcher.start("ebrake_controller", "controller_node", ros_env, node_name="controller",
@@ -223,7 +223,8 @@ def test_forged_clock_neither_kills_the_nodes_nor_becomes_a_step(ros_env, test_n
     assert estimator.returncode is None, estimator.log_tail()
     assert controller.returncode is None, controller.log_tail()
     assert not commands, [c.step for c in commands]  # no step was made of a forged tick
-    # The graph still runs: step 0 is measured and answered.
+    # The graph still runs: step 0 is measured and answered; a copy with a huge frame_id (item 10) is refused unread.
+    wheels.publish(WheelStates(header=Header(frame_id="x" * 100_000), step=0, angular_rate=[200.0, 200.0]))
     speed.publish(GroundSpeed(step=0, speed=60.0))
     wheels.publish(WheelStates(step=0, angular_rate=[200.0, 200.0], brake_torque=[0.0, 0.0]))
     assert _spin_until(node, lambda: any(c.step == 0 for c in commands), 10.0), controller.log_tail()
@@ -234,6 +235,7 @@ def test_forged_clock_neither_kills_the_nodes_nor_becomes_a_step(ros_env, test_n
     assert int(est.get("rejected /clock clock (ros time)", 0)) >= 1, est
     for log in (estimator.log_tail(), controller.log_tail()):
         assert "negative time" in log and "beyond the longest roll" in log, log
+        assert "header.frame_id = '<100000 characters>'" in log, log
 
 
 # -- 12. after a stall with one topic far ahead, the estimator feeds each step once, ticks in order --------

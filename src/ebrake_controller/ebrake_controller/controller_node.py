@@ -77,6 +77,7 @@ from ebrake_sim.input_guard import (
     checked_speed,
     checked_wheels,
     declare_limits,
+    frame_id_problem,
     guard_parameters,
     rate_descriptor,
     stamp_seconds,
@@ -302,6 +303,8 @@ class ControllerNode(Node):
         assembled (or the next one), that part counts as arrived but unusable, so nothing
         waits for it. An out-of-sequence step (duplicate, out of order, late) is dropped.
         """
+        if frame_id_problem(self.guard, topic, msg):
+            return None, False
         k = msg.step
         stamp = msg.header.stamp
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)

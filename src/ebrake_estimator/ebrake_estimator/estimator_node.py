@@ -50,6 +50,7 @@ from ebrake_sim.input_guard import (
     checked_speed,
     checked_wheels,
     declare_limits,
+    frame_id_problem,
     guard_parameters,
     rate_descriptor,
     stamp_seconds,
@@ -188,6 +189,8 @@ class EstimatorNode(Node):
         A message whose stamp does not match its step is rejected; it still fills its part (as NaN)
         when its step is plausible (already open, or the topic's next), so the step can be fed.
         """
+        if frame_id_problem(self.guard, topic, msg):
+            return None, False
         k = msg.step
         stamp = msg.header.stamp
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)

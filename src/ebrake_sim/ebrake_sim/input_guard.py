@@ -38,6 +38,8 @@ from ebrake_sim.startup_parameters import declare_checked
 STAMP_SLACK_NS = 1000
 """Tolerance of the stamp of step k around round(k * 1e9 / rate_hz), ns (the simulator's stamps are exact)."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
+MAX_FRAME_ID_CHARS = 256
+"""Longest ``header.frame_id`` a measurement may carry (the simulator sends none); longer is rejected unread."""
 _NUMBER = re.compile(r"[-+]?[0-9][0-9.e+-]*")
 REASONS = ("duplicate", "out of order", "late", "stale", "in the future", "jumps back", "ahead of")
 """Reasons counted apart as well: the sequence and stamp faults."""
@@ -165,6 +167,15 @@ class StepClock:
 def stamp_seconds(stamp) -> float:
     """A ``builtin_interfaces/Time`` as float seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def frame_id_problem(guard: InputGuard, topic: str, msg) -> bool:
+    """Reject (count, log its length, not its text) a message whose ``header.frame_id`` is too long; True if so."""
+    size = len(msg.header.frame_id)
+    if size <= MAX_FRAME_ID_CHARS:
+        return False
+    guard.reject(topic, "header.frame_id", f"<{size} characters>", f"longer than {MAX_FRAME_ID_CHARS}", msg.step)
+    return True
 
 
 def step_problem(step: int, last: int, answered: int = -1) -> str | None:
