@@ -91,8 +91,10 @@ def run_attack(kind: str, out: Path, max_time: float, timeout: float) -> dict:
     if kind != "none":
         attacker = AttackerHook(kind, COUNTS.get(kind, 1))
         hooks = (attacker, rss)
-    config = GraphRunConfig(scenario="Dry", out_dir=out / kind, sim_params={"max_time": max_time},
-                            timeout=timeout, startup_timeout=120.0, hooks=hooks)  # fmt: skip
+    # Generous start bounds: on a loaded machine the estimator takes tens of seconds to import torch.
+    sim_params = {"max_time": max_time, "start_timeout": 120.0}
+    config = GraphRunConfig(scenario="Dry", out_dir=out / kind, sim_params=sim_params, timeout=timeout,
+                            startup_timeout=120.0, hooks=hooks)  # fmt: skip
     start = time.monotonic()
     result: dict = {"attack": kind}
     try:

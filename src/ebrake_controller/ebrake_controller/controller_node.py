@@ -87,6 +87,7 @@ from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.shutdown import StopSignals
 from ebrake_sim.startup_parameters import declare_checked
+from ebrake_sim.step_reach import StepReach
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -129,9 +130,9 @@ STAMP_SLACK_S = 1e-6
 MIN_LOCKSTEP_TIMEOUT_S = 0.001
 """Lowest ``lockstep_timeout`` of the simulator, wall s: in lockstep it passes at most one unanswered step per this."""
 TICK_SLACK_STEPS = 20
-"""Wall clock: steps a /clock tick may lead the newest step known (ticks come every 10 ms of sim time there)."""
+"""Wall clock: steps an input may lead the last answer at once (/clock ticks come every 10 ms of sim time there)."""
 TRUTH_AHEAD_STEPS = 100
-"""Oracle: steps of ground truth kept ahead of the newest step known (bounds its memory against a forged stream)."""
+"""Oracle: most steps of ground truth held before they are answered (bounds its memory against a forged stream)."""
 IN_TIME_AGAIN = 3
 """Consecutive in-time arrivals after which a lost or late input is waited for in full again."""
 
@@ -227,7 +228,13 @@ class ControllerNode(Node):
 
         self._pending: _Pending | None = None
         self._answered = -1
-        self._answered_wall = time.monotonic()
+        # The plant passes an unanswered step only after its lockstep_timeout (>= 1 ms), or one a period in wall
+        # clock; a measurement, tick or truth beyond that since the last answer is forged (ebrake_sim.step_reach).
+        self._reach = (
+            StepReach(1.0 / MIN_LOCKSTEP_TIMEOUT_S, 1)
+            if self._lockstep
+            else StepReach(self._step_clock.rate_hz, TICK_SLACK_STEPS)
+        )
         self._tick: tuple[int, float] | None = None  # newest /clock step not answered, its sim time, s
         self.unmeasured_answers = 0
         self._last_step = {SPEED: -1, WHEELS: -1}
@@ -317,7 +324,7 @@ class ControllerNode(Node):
                 self._last_step[topic] = k
                 return self._step_for(k, self._step_clock.time(k)), False
             return None, False
-        why = step_problem(k, self._last_step[topic], self._answered)
+        why = self._reach.problem(k) or step_problem(k, self._last_step[topic], self._answered)
         if why is None and self._pending is not None and k < self._pending.step:
             why = f"late: step {self._pending.step} already under way"
         if why is not None:
@@ -346,26 +353,13 @@ class ControllerNode(Node):
             return
         k = round(self._step_clock.rate_hz * stamp_seconds(stamp))
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
-        if why is None and k > (reach := self._tick_reach()):
-            why = f"ahead of step {reach}, the furthest the plant can be since the last answer: in the future"
+        if why is None:
+            why = self._reach.problem(k)
         if why is not None:
             self.guard.reject(CLOCK, "clock", stamp_seconds(stamp), f"not the time of a plant step: {why}", k)
             return
         if k > self._answered and (self._tick is None or k > self._tick[0]):
             self._tick = (k, stamp_seconds(stamp))
-
-    def _tick_reach(self) -> int:
-        """Furthest plant step a /clock tick can announce now: the newest step known plus what the plant can add.
-
-        In lockstep the plant passes an unanswered step only after its ``lockstep_timeout`` (>= 1 ms); in wall
-        clock it moves one step a period. A tick beyond is forged: answered, it would make every real step up
-        to it "late".
-        """
-        known = max(self._answered, *self._last_step.values())
-        since = time.monotonic() - self._answered_wall
-        if self._lockstep:
-            return known + 1 + int(since / MIN_LOCKSTEP_TIMEOUT_S)
-        return known + TICK_SLACK_STEPS + int(since * self._step_clock.rate_hz)
 
     def _pending_from_tick(self) -> _Pending | None:
         """A step for the newest /clock tick not yet answered (nor being assembled), None if there is none."""
@@ -445,11 +439,10 @@ class ControllerNode(Node):
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
         if why is None:
             field, value = "step", k
-            reach = max(self._answered, *self._last_step.values()) + TRUTH_AHEAD_STEPS
             if k <= self._answered:
                 why = f"late: step {self._answered} already answered"
-            elif k > reach:
-                why = f"ahead of step {reach}, {TRUTH_AHEAD_STEPS} past the newest step known: in the future"
+            elif (beyond := self._reach.problem(k)) is not None:
+                why = beyond
             elif len(self._truth) >= TRUTH_AHEAD_STEPS and k not in self._truth:
                 why = f"{len(self._truth)} steps of truth already waiting: history full"
         slip = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
@@ -557,7 +550,8 @@ class ControllerNode(Node):
         if pending is None:
             return
         k = pending.step
-        self._answered, self._answered_wall = k, time.monotonic()
+        self._answered = k
+        self._reach.accepted(k)
         missing = self._missing(pending)
         all_timely = all(self._timely.values())
         if missing or not all_timely:

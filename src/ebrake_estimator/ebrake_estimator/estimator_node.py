@@ -59,6 +59,7 @@ from ebrake_sim.input_guard import (
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.shutdown import StopSignals
 from ebrake_sim.startup_parameters import declare_checked
+from ebrake_sim.step_reach import StepReach
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 NOTES = {
@@ -78,6 +79,10 @@ Well above the 10 steps by which the simulator may run ahead between two estimat
 hands messages over topic by topic, so one topic can be that far ahead within a batch)."""
 MAX_OPEN_STEPS = 200
 """Steps kept waiting for their second measurement; beyond, the oldest is fed with the missing part as NaN."""
+REACH_STEPS_PER_S = 10_000.0
+"""Fastest the simulator can run ahead of this node, steps per wall s (the controller waits 2 ms a tick at least
+once the estimates count as late); with ``MAX_OPEN_STEPS`` of slack it bounds the steps a message may claim
+(ebrake_sim.step_reach): a forged step a million ahead would otherwise make every real step out of order."""
 DIAGNOSTICS_EVERY = 100
 """Fed steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
@@ -162,6 +167,7 @@ class EstimatorNode(Node):
         self._last = {SPEED: -1, WHEELS: -1}
         self._fed = 0
         self._last_fed = -1
+        self._reach = StepReach(REACH_STEPS_PER_S, MAX_OPEN_STEPS)
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._out = [FrictionEstimate(), FrictionEstimate()]
@@ -199,7 +205,8 @@ class EstimatorNode(Node):
             if k in self._open or (k == self._last[topic] + 1 and k > self._last_fed):
                 return self._open.setdefault(k, [None, None, self._step_clock.time(k)]), False
             return None, False
-        if (why := step_problem(k, self._last[topic])) is None and k <= self._last_fed and k not in self._open:
+        why = self._reach.problem(k) or step_problem(k, self._last[topic])
+        if why is None and k <= self._last_fed and k not in self._open:
             # Fed already (with this part missing, once the other topic had moved on): feeding it again
             # would repeat the step with half its data NaN and republish its tick out of order.
             why = f"late: step {self._last_fed} already fed"
@@ -207,6 +214,7 @@ class EstimatorNode(Node):
             self.guard.reject(topic, "step", k, why, k)
             return None, False
         self._last[topic] = k
+        self._reach.accepted(k)
         part = self._open.get(k)
         if part is None:
             part = self._open[k] = [None, None, stamp_seconds(stamp)]
