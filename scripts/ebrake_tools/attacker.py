@@ -26,6 +26,8 @@ IMPOSTOR_TORQUE = 8000.0
 """N m: the actuator's maximum, as the issue's impostor sent."""
 BIG_FRAME_ID_BYTES = 2**20
 FLOOD_STEP_OFFSET = 1_000_000
+FORGED_MARK = "f"
+"""frame_id of the attacker's forged measurements (within the nodes' 256-character bound): it skips its own."""
 KINDS = ("impostor", "future", "flood", "bigstring")
 SCRIPTS = Path(__file__).resolve().parents[1]
 
@@ -53,6 +55,8 @@ def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: lis
     done = [False]
 
     def on_speed(msg: GroundSpeed) -> None:
+        if msg.header.frame_id:
+            return  # our own
         speeds[msg.step] = msg
         for old in [k for k in speeds if k < msg.step - 10]:
             del speeds[old]
@@ -64,13 +68,16 @@ def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: lis
         if sent["first_step"] < 0:
             sent["first_step"] = k
         sent["last_step"] = k
+        if kind == "future" and k not in speeds:
+            return
         if kind == "impostor":
             pub_command.publish(BrakeCommand(step=k, torque=[IMPOSTOR_TORQUE, IMPOSTOR_TORQUE]))
             sent["messages"] += 1
-        elif kind == "future" and k in speeds:
+        elif kind == "future":
             wheels, speed = copy.deepcopy(msg), copy.deepcopy(speeds[k])
             for forged in (wheels, speed):
                 forged.step = k + 1
+                forged.header.frame_id = FORGED_MARK  # so that it forges from the plant's messages only
                 _stamp(forged, k + 1, rate_hz)
             pub_speed.publish(speed)
             pub_wheels.publish(wheels)

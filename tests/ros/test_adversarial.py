@@ -234,7 +234,8 @@ def test_forged_clock_and_huge_frame_id_neither_kill_the_nodes_nor_become_a_step
     assert int(ctl.get("rejected /clock clock", 0)) >= 1, ctl  # the controller's own step announcements
     assert int(est.get("rejected /clock clock (ros time)", 0)) >= 1, est
     for log in (estimator.log_tail(), controller.log_tail()):
-        assert "negative time" in log and "beyond the longest roll" in log, log
+        # Each /clock reader keeps the newest message only: under load a later one may replace an earlier one.
+        assert "negative time" in log or "beyond the longest roll" in log, log
         assert "header.frame_id = '<100000 characters>'" in log, log
 
 
@@ -283,7 +284,7 @@ def test_oracle_rejects_forged_ground_truth_and_bounds_its_history(ros_domain):
         assert node.guard.counts["/ground_truth optimal_slip[0]"] == 1
         assert node.guard.counts["/ground_truth optimal_slip[1]"] == 1
         assert node.guard.counts["/ground_truth header.stamp"] == 1
-        assert node.guard.counts["/ground_truth step"] >= 20000 - TRUTH_AHEAD_STEPS
+        assert node.guard.counts["/ground_truth step"] >= 20000 - 2 * TRUTH_AHEAD_STEPS
         on_truth(GroundTruth(step=0, optimal_slip=[0.17, 0.13]))
         assert node._truth[0] == (0.17, 0.13)
     finally:

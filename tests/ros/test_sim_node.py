@@ -21,7 +21,7 @@ from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, W
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, Measurement, simulate_landing
 from ebrake_sim.laws import SlipPI
-from ebrake_sim.sim_node import SkipAheadSchedule
+from ebrake_sim.sim_node import EARLY_STEPS, SkipAheadSchedule
 from ebrake_tools.graph import wait_for_publishers
 from ebrake_tools.processes import start_node
 
@@ -81,7 +81,8 @@ def _run_controller(node, sim, timeout: float = 60.0) -> tuple[dict[int, GroundT
             if k == NAN_STEP:
                 torque = (math.nan, torque[1])
             if k == STALE_STEP:
-                publisher.publish(BrakeCommand(step=k + 5, torque=[1.0e4, 1.0e4]))
+                # Beyond EARLY_STEPS: not kept for later (a nearer one would be, see test_adversarial).
+                publisher.publish(BrakeCommand(step=k + EARLY_STEPS + 5, torque=[1.0e4, 1.0e4]))
             publisher.publish(BrakeCommand(step=k, torque=list(torque)))
     # The final state is published just before the status; let the last messages drain.
     end = time.monotonic() + 1.0

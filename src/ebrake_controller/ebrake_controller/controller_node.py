@@ -444,7 +444,12 @@ class ControllerNode(Node):
             elif (beyond := self._reach.problem(k)) is not None:
                 why = beyond
             elif len(self._truth) >= TRUTH_AHEAD_STEPS and k not in self._truth:
-                why = f"{len(self._truth)} steps of truth already waiting: history full"
+                # Full: the furthest step goes (the next steps answered are the nearest), or this one if it is further.
+                furthest = max(self._truth)
+                if k > furthest:
+                    why = f"{len(self._truth)} steps of truth already waiting: history full"
+                else:
+                    del self._truth[furthest]
         slip = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
         for i in (0, 1):
             if why is None and not 0.0 < slip[i] < 1.0:  # also False for NaN

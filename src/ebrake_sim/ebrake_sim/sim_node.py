@@ -7,7 +7,10 @@ integrates to k + 1. A command that does not come in time is replaced by the las
 one (counted in ``SimStatus.missed_steps``); one with a torque that is NaN, inf, negative or
 above the actuator's ``max_torque`` is rejected, with a log line naming the topic, the field and
 the value, and the last valid command answers the step (``rejected_commands``); a command
-for another step is stale and ignored (counted on ``/diagnostics``). Every parameter is read at
+for another step is stale and ignored (counted on ``/diagnostics``), except one at most ``EARLY_STEPS``
+ahead, kept until the plant reaches its step (``early_commands``: the controller answered measurements
+forged for a future step). Only a command carrying the ``session`` agreed at start-up is considered;
+any other is ignored and counted (``foreign_commands``). Every parameter is read at
 startup only: a runtime update is refused, logged and counted (:mod:`ebrake_sim.input_guard`).
 Before step 0 the node waits up to ``start_timeout`` for a publisher on /brake_command and
 ``min_subscribers`` subscribers on /wheel_states and /ground_speed, so nothing of step 0 is lost
