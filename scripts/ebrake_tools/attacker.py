@@ -5,7 +5,7 @@ driven by the simulator's own /wheel_states:
 
 - ``impostor``: for each step k, a /brake_command for step k at ``IMPOSTOR_TORQUE`` (no session);
 - ``future``: for each step k, /ground_speed and /wheel_states for step k + 1, stamped as step k + 1,
-  copies of step k (plausible values a plant could send next);
+  copies of step k's (or the newest speed seen) (plausible values a plant could send next);
 - ``flood``: ``count`` /wheel_states as fast as it can, at steps no plant publishes (a million ahead,
   stamped to match), starting at the first real step;
 - ``bigstring``: ``count`` /wheel_states copies of the real step with a ``BIG_FRAME_ID_BYTES`` frame_id.
@@ -68,13 +68,14 @@ def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: lis
         if sent["first_step"] < 0:
             sent["first_step"] = k
         sent["last_step"] = k
-        if kind == "future" and k not in speeds:
+        if kind == "future" and not speeds:
             return
         if kind == "impostor":
             pub_command.publish(BrakeCommand(step=k, torque=[IMPOSTOR_TORQUE, IMPOSTOR_TORQUE]))
             sent["messages"] += 1
         elif kind == "future":
-            wheels, speed = copy.deepcopy(msg), copy.deepcopy(speeds[k])
+            # Its own step's speed if it came first, else the newest before (a plausible value either way).
+            wheels, speed = copy.deepcopy(msg), copy.deepcopy(speeds.get(k, speeds[max(speeds)]))
             for forged in (wheels, speed):
                 forged.step = k + 1
                 forged.header.frame_id = FORGED_MARK  # so that it forges from the plant's messages only
