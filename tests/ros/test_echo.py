@@ -41,6 +41,7 @@ header:
     nanosec: 0
   frame_id: ''
 step: 200
+session: 0
 torque:
 - 1500.0
 - 0.0
