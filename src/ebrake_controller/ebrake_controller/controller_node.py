@@ -70,6 +70,7 @@ from ebrake_estimator.estimate import STATUS_INVALID, USABLE_STATUSES, SlipEstim
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, WheelStates
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.clock_guard import clock_problem, guard_time_source
 from ebrake_sim.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
@@ -77,6 +78,7 @@ from ebrake_sim.input_guard import (
     checked_speed,
     checked_wheels,
     declare_limits,
+    frame_id_problem,
     guard_parameters,
     rate_descriptor,
     stamp_seconds,
@@ -85,6 +87,8 @@ from ebrake_sim.input_guard import (
 from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.startup_parameters import declare_checked
+from ebrake_sim.step_reach import StepReach
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -103,11 +107,32 @@ IDLE_WAIT_S = 0.05
 DIAGNOSTICS_EVERY = 100
 """Answered steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
-SPEED, WHEELS, ESTIMATES, CLOCK = "/ground_speed", "/wheel_states", "/friction_estimate", "/clock"
-STARTUP_ONLY = ("decimation", "lockstep", "input_wait", "lost_input_wait", "rate_hz", "aircraft_file", "use_sim_time")
+SPEED, WHEELS, ESTIMATES, CLOCK, TRUTH = (
+    "/ground_speed",
+    "/wheel_states",
+    "/friction_estimate",
+    "/clock",
+    "/ground_truth",
+)
+STARTUP_ONLY = (
+    "decimation",
+    "lockstep",
+    "input_wait",
+    "lost_input_wait",
+    "rate_hz",
+    "session",
+    "aircraft_file",
+    "use_sim_time",
+)
 STATUS_MAX = STATUS_INVALID
 """Highest FrictionEstimate.STATUS_* value."""
 STAMP_SLACK_S = 1e-6
+MIN_LOCKSTEP_TIMEOUT_S = 0.001
+"""Lowest ``lockstep_timeout`` of the simulator, wall s: in lockstep it passes at most one unanswered step per this."""
+TICK_SLACK_STEPS = 20
+"""Wall clock: steps an input may lead the last answer at once (/clock ticks come every 10 ms of sim time there)."""
+TRUTH_AHEAD_STEPS = 100
+"""Oracle: most steps of ground truth held before they are answered (bounds its memory against a forged stream)."""
 IN_TIME_AGAIN = 3
 """Consecutive in-time arrivals after which a lost or late input is waited for in full again."""
 
@@ -147,10 +172,15 @@ class ControllerNode(Node):
         )
         defaults = read_parameters()
         for name, (unit, description) in PARAMETERS.items():
-            self.declare_parameter(
-                name, defaults[name], ParameterDescriptor(description=f"{description} ({unit or '-'})")
+            declare_checked(
+                self, name, defaults[name], ParameterDescriptor(description=f"{description} ({unit or '-'})")
             )
-        p = self.declare_parameter
+
+        def p(name: str, default: object, descriptor: ParameterDescriptor) -> Parameter:
+            # What the loop reads once is declared read-only: a runtime update is refused, not ignored.
+            descriptor.read_only = name in STARTUP_ONLY
+            return declare_checked(self, name, default, descriptor)
+
         self._decimation = p(
             "decimation",
             10,
@@ -169,7 +199,15 @@ class ControllerNode(Node):
             *_wait_param("wait for an input that last did not come in time (lost or late), wall s", 0.002),
         ).value
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
-        self._limits = declare_limits(self)
+        session = p(
+            "session",
+            0,
+            ParameterDescriptor(
+                description="sender id put in every /brake_command, agreed with the simulator's session, 1",
+                integer_range=[IntegerRange(from_value=0, to_value=2**63 - 1)],
+            ),
+        ).value
+        self._limits = declare_limits(self, read_only=True)
         aircraft_file = p("aircraft_file", "", ParameterDescriptor(description="aircraft YAML; empty: P180")).value
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
         self.core = Controller(
@@ -186,9 +224,17 @@ class ControllerNode(Node):
             on_reject=self._diagnostics_now,
         )
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        guard_time_source(self, self.guard, on_reject=self._diagnostics_now)
 
         self._pending: _Pending | None = None
         self._answered = -1
+        # The plant passes an unanswered step only after its lockstep_timeout (>= 1 ms), or one a period in wall
+        # clock; a measurement, tick or truth beyond that since the last answer is forged (ebrake_sim.step_reach).
+        self._reach = (
+            StepReach(1.0 / MIN_LOCKSTEP_TIMEOUT_S, 1)
+            if self._lockstep
+            else StepReach(self._step_clock.rate_hz, TICK_SLACK_STEPS)
+        )
         self._tick: tuple[int, float] | None = None  # newest /clock step not answered, its sim time, s
         self.unmeasured_answers = 0
         self._last_step = {SPEED: -1, WHEELS: -1}
@@ -199,7 +245,7 @@ class ControllerNode(Node):
         self._in_time = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
         self.timeouts = {SPEED: 0, WHEELS: 0, ESTIMATES: 0}
         self._truth: dict[int, tuple[float, float]] = {}
-        self._msg = BrakeCommand()
+        self._msg = BrakeCommand(session=session)
         self._log_throttle = LogThrottle()
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub = None  # created once the inputs are matched (see wait_for_inputs)
@@ -219,7 +265,7 @@ class ControllerNode(Node):
         ]
         if self.core.config.setpoint.policy == "oracle":
             # Only the oracle reads the truth; the other policies skip 1 kHz of messages they would drop.
-            subs.append(self.create_subscription(GroundTruth, "/ground_truth", self._on_truth, QOS))
+            subs.append(self.create_subscription(GroundTruth, TRUTH, self._on_truth, QOS))
         self._subs = subs
         self._clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
         self.waiter = SubscriptionWaiter(self, subs)
@@ -252,8 +298,7 @@ class ControllerNode(Node):
             self.guard.reject("parameter", ",".join(names), value, str(exc))
             self._diagnostics_now()
             return SetParametersResult(successful=False, reason=str(exc))
-        self.core.config = config
-        self.core.policy.params = config.setpoint
+        self.core.reconfigure(config)
         return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------------------------
@@ -265,6 +310,8 @@ class ControllerNode(Node):
         assembled (or the next one), that part counts as arrived but unusable, so nothing
         waits for it. An out-of-sequence step (duplicate, out of order, late) is dropped.
         """
+        if frame_id_problem(self.guard, topic, msg):
+            return None, False
         k = msg.step
         stamp = msg.header.stamp
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
@@ -277,7 +324,7 @@ class ControllerNode(Node):
                 self._last_step[topic] = k
                 return self._step_for(k, self._step_clock.time(k)), False
             return None, False
-        why = step_problem(k, self._last_step[topic], self._answered)
+        why = self._reach.problem(k) or step_problem(k, self._last_step[topic], self._answered)
         if why is None and self._pending is not None and k < self._pending.step:
             why = f"late: step {self._pending.step} already under way"
         if why is not None:
@@ -301,8 +348,13 @@ class ControllerNode(Node):
 
     def _on_clock(self, msg: Clock) -> None:
         stamp = msg.clock
+        if (why := clock_problem(msg)) is not None:
+            self.guard.reject(CLOCK, "clock", stamp_seconds(stamp), why)
+            return
         k = round(self._step_clock.rate_hz * stamp_seconds(stamp))
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        if why is None:
+            why = self._reach.problem(k)
         if why is not None:
             self.guard.reject(CLOCK, "clock", stamp_seconds(stamp), f"not the time of a plant step: {why}", k)
             return
@@ -393,7 +445,31 @@ class ControllerNode(Node):
         self._newest_tick[wheel] = k
 
     def _on_truth(self, msg: GroundTruth) -> None:
-        self._truth[msg.step] = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
+        """Oracle: keep the true optimal slip of a step not yet answered; anything a plant cannot send is rejected."""
+        k, stamp = msg.step, msg.header.stamp
+        field, value = "header.stamp", stamp_seconds(stamp)
+        why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        if why is None:
+            field, value = "step", k
+            if k <= self._answered:
+                why = f"late: step {self._answered} already answered"
+            elif (beyond := self._reach.problem(k)) is not None:
+                why = beyond
+            elif len(self._truth) >= TRUTH_AHEAD_STEPS and k not in self._truth:
+                # Full: the furthest step goes (the next steps answered are the nearest), or this one if it is further.
+                furthest = max(self._truth)
+                if k > furthest:
+                    why = f"{len(self._truth)} steps of truth already waiting: history full"
+                else:
+                    del self._truth[furthest]
+        slip = (float(msg.optimal_slip[0]), float(msg.optimal_slip[1]))
+        for i in (0, 1):
+            if why is None and not 0.0 < slip[i] < 1.0:  # also False for NaN
+                field, value, why = f"optimal_slip[{i}]", slip[i], "not a finite slip in (0, 1)"
+        if why is not None:
+            self.guard.reject(TRUTH, field, value, why, k)
+            return
+        self._truth[k] = slip
 
     def _take_queued(self) -> None:
         """Wall-clock mode: hand the inputs taken since the last call to the step logic, skipping a backlog.
@@ -492,6 +568,7 @@ class ControllerNode(Node):
             return
         k = pending.step
         self._answered = k
+        self._reach.accepted(k)
         missing = self._missing(pending)
         all_timely = all(self._timely.values())
         if missing or not all_timely:

@@ -34,6 +34,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_estimator.artifact_error import ArtifactError
@@ -42,6 +43,7 @@ from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
 from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.clock_guard import guard_time_source
 from ebrake_sim.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
@@ -49,6 +51,7 @@ from ebrake_sim.input_guard import (
     checked_speed,
     checked_wheels,
     declare_limits,
+    frame_id_problem,
     guard_parameters,
     rate_descriptor,
     stamp_seconds,
@@ -56,6 +59,8 @@ from ebrake_sim.input_guard import (
 )
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.startup_parameters import declare_checked
+from ebrake_sim.step_reach import StepReach
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 NOTES = {
@@ -75,6 +80,10 @@ Well above the 10 steps by which the simulator may run ahead between two estimat
 hands messages over topic by topic, so one topic can be that far ahead within a batch)."""
 MAX_OPEN_STEPS = 200
 """Steps kept waiting for their second measurement; beyond, the oldest is fed with the missing part as NaN."""
+REACH_STEPS_PER_S = 10_000.0
+"""Fastest the simulator can run ahead of this node, steps per wall s (the controller waits 2 ms a tick at least
+once the estimates count as late); with ``MAX_OPEN_STEPS`` of slack it bounds the steps a message may claim
+(ebrake_sim.step_reach): a forged step a million ahead would otherwise make every real step out of order."""
 DIAGNOSTICS_EVERY = 100
 """Fed steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
@@ -100,7 +109,12 @@ class EstimatorNode(Node):
     def __init__(self) -> None:
         super().__init__("estimator")
         defaults = EstimatorSettings()
-        p = self.declare_parameter
+
+        def p(name: str, default: object, descriptor: ParameterDescriptor) -> Parameter:
+            # Every parameter is read once at startup: read-only, so a runtime update is refused, not ignored.
+            descriptor.read_only = True
+            return declare_checked(self, name, default, descriptor)
+
         kind = p(
             "kind",
             "mlp",
@@ -130,9 +144,10 @@ class EstimatorNode(Node):
             "aircraft_file", "", ParameterDescriptor(description="aircraft YAML for the load model; empty: P180")
         ).value
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
-        self._limits = declare_limits(self)
+        self._limits = declare_limits(self, read_only=True)
         self.guard = InputGuard(self.get_logger(), "estimator: inputs")
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
+        guard_time_source(self, self.guard, on_reject=self._diagnostics_now)
         if kind not in KINDS:
             raise ValueError(f"parameter kind must be one of {KINDS}, got {kind!r}")
         settings = EstimatorSettings(
@@ -140,7 +155,10 @@ class EstimatorNode(Node):
         )
         share = Path(get_package_share_directory("ebrake_estimator"))
         path = Path(model_path) if model_path else share / "models" / DEFAULT_ESTIMATOR.name
-        predictor = make_predictor(kind, path, samples=samples, window=window)
+        try:
+            predictor = make_predictor(kind, path, samples=samples, window=window)
+        except ArtifactError as exc:
+            raise ValueError(f"parameter model_path: {exc}") from None
         self.pipeline = EstimatorPipeline(predictor, load_aircraft(aircraft_file or None), settings)
         # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.
         predictor.predict(np.full(2 * window, 0.05))
@@ -150,6 +168,7 @@ class EstimatorNode(Node):
         self._last = {SPEED: -1, WHEELS: -1}
         self._fed = 0
         self._last_fed = -1
+        self._reach = StepReach(REACH_STEPS_PER_S, MAX_OPEN_STEPS)
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._out = [FrictionEstimate(), FrictionEstimate()]
@@ -177,18 +196,26 @@ class EstimatorNode(Node):
         A message whose stamp does not match its step is rejected; it still fills its part (as NaN)
         when its step is plausible (already open, or the topic's next), so the step can be fed.
         """
+        if frame_id_problem(self.guard, topic, msg):
+            return None, False
         k = msg.step
         stamp = msg.header.stamp
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
         if why is not None:
             self.guard.reject(topic, "header.stamp", stamp_seconds(stamp), why, k)
-            if k in self._open or k == self._last[topic] + 1:
+            if k in self._open or (k == self._last[topic] + 1 and k > self._last_fed):
                 return self._open.setdefault(k, [None, None, self._step_clock.time(k)]), False
             return None, False
-        if (why := step_problem(k, self._last[topic])) is not None:
+        why = self._reach.problem(k) or step_problem(k, self._last[topic])
+        if why is None and k <= self._last_fed and k not in self._open:
+            # Fed already (with this part missing, once the other topic had moved on): feeding it again
+            # would repeat the step with half its data NaN and republish its tick out of order.
+            why = f"late: step {self._last_fed} already fed"
+        if why is not None:
             self.guard.reject(topic, "step", k, why, k)
             return None, False
         self._last[topic] = k
+        self._reach.accepted(k)
         part = self._open.get(k)
         if part is None:
             part = self._open[k] = [None, None, stamp_seconds(stamp)]

@@ -33,10 +33,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ebrake_sim.log_throttle import LogThrottle
+from ebrake_sim.startup_parameters import declare_checked
 
 STAMP_SLACK_NS = 1000
 """Tolerance of the stamp of step k around round(k * 1e9 / rate_hz), ns (the simulator's stamps are exact)."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
+MAX_FRAME_ID_CHARS = 256
+"""Longest ``header.frame_id`` a measurement may carry (the simulator sends none); longer is rejected unread."""
 _NUMBER = re.compile(r"[-+]?[0-9][0-9.e+-]*")
 REASONS = ("duplicate", "out of order", "late", "stale", "in the future", "jumps back", "ahead of")
 """Reasons counted apart as well: the sequence and stamp faults."""
@@ -166,6 +169,15 @@ def stamp_seconds(stamp) -> float:
     return stamp.sec + 1e-9 * stamp.nanosec
 
 
+def frame_id_problem(guard: InputGuard, topic: str, msg) -> bool:
+    """Reject (count, log its length, not its text) a message whose ``header.frame_id`` is too long; True if so."""
+    size = len(msg.header.frame_id)
+    if size <= MAX_FRAME_ID_CHARS:
+        return False
+    guard.reject(topic, "header.frame_id", f"<{size} characters>", f"longer than {MAX_FRAME_ID_CHARS}", msg.step)
+    return True
+
+
 def step_problem(step: int, last: int, answered: int = -1) -> str | None:
     """Why a message of ``step`` is out of sequence after ``last`` (newest accepted on its topic), or None.
 
@@ -260,15 +272,23 @@ LIMIT_DESCRIPTIONS = {
 }
 
 
-def declare_limits(node: Node, prefix: str = "limits.") -> MeasurementLimits:
-    """Declare the ``limits.*`` parameters on ``node`` and return them as :class:`MeasurementLimits`."""
+def declare_limits(node: Node, prefix: str = "limits.", read_only: bool = False) -> MeasurementLimits:
+    """Declare the ``limits.*`` parameters on ``node`` and return them as :class:`MeasurementLimits`.
+
+    Raises
+    ------
+    ValueError
+        A value of the wrong type or outside its range, naming the parameter (see ``declare_checked``).
+    """
     defaults = MeasurementLimits()
     values = {}
     for name, (description, low, high) in LIMIT_DESCRIPTIONS.items():
         descriptor = ParameterDescriptor(
-            description=description, floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]
+            description=description,
+            floating_point_range=[FloatingPointRange(from_value=low, to_value=high)],
+            read_only=read_only,
         )
-        values[name] = float(node.declare_parameter(prefix + name, getattr(defaults, name), descriptor).value)
+        values[name] = float(declare_checked(node, prefix + name, getattr(defaults, name), descriptor).value)
     return MeasurementLimits(**values)
 
 
