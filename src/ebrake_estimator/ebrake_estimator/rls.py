@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ebrake_estimator.baseline import EXPONENTS, N_PARAMS, argmax_on_range, regressor
+from ebrake_estimator.baseline import EXPONENTS, N_PARAMS, regressor
 from ebrake_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from ebrake_estimator.mc_dropout import McEstimate
 from ebrake_sim.checks import check_int, check_number
@@ -95,16 +95,36 @@ def _judge(theta: np.ndarray, p: np.ndarray, s2: float, low: float, high: float,
     """lambda*, sigma and status of one fit over [low, high] (see the module docstring)."""
     if not (np.all(np.isfinite(theta)) and math.isfinite(low) and math.isfinite(high) and low <= high):
         return RlsEstimate(math.nan, math.nan, STATUS_INVALID)
-    star = float(argmax_on_range(theta, low, high, grid))
-    decay = np.exp(-_RATES * star)
+    star = _argmax(theta, low, high, grid)
+    decay = np.array([math.exp(-rate * star) for rate in EXPONENTS])
     d1 = np.concatenate(([0.0, 1.0], -_RATES * decay))
-    curvature = float(theta[2:] @ (_RATES**2 * decay))
+    curvature = float((theta[2:] * (_RATES**2 * decay)).sum())
     step = (high - low) / (grid - 1)
     at_end = star - low <= step or high - star <= step
     if at_end or not curvature < 0.0:
         return RlsEstimate(star, high - low, STATUS_DEGRADED)
     g = d1 / curvature
-    return RlsEstimate(star, math.sqrt(max(s2 * float(g @ p @ g), 0.0)), STATUS_OK)
+    return RlsEstimate(star, math.sqrt(max(s2 * float((g * (p * g).sum(axis=1)).sum()), 0.0)), STATUS_OK)
+
+
+def _argmax(theta: np.ndarray, low: float, high: float, points: int) -> float:
+    """``baseline.argmax_on_range`` for one fit, in scalar ``math``: numpy's vector exp and einsum may
+    round an element differently with its position in memory, and the estimator node must give
+    the in-process numbers bit for bit."""
+    t0, t1, t2, t3, t4 = (float(v) for v in theta)
+    a, b, c = EXPONENTS
+    exp = math.exp
+    step = (high - low) / (points - 1)
+    values = []
+    for i in range(points):
+        lam = low + step * i
+        values.append(t0 + t1 * lam + t2 * exp(-a * lam) + t3 * exp(-b * lam) + t4 * exp(-c * lam))
+    best = max(range(points), key=values.__getitem__)
+    inner = min(max(best, 1), points - 2)
+    left, mid, right = values[inner - 1], values[inner], values[inner + 1]
+    curvature = left - 2.0 * mid + right
+    offset = 0.5 * (left - right) / curvature if best == inner and curvature < 0.0 else 0.0
+    return low + step * best + offset * step
 
 
 class RlsTracker:
@@ -173,9 +193,11 @@ class RlsTracker:
         phi[1] = slip
         for i, rate in enumerate(EXPONENTS, start=2):
             phi[i] = math.exp(-rate * slip)
-        p_phi = self._p @ phi
-        denom = f + float(phi @ p_phi)
-        error = mu - float(phi @ self._theta)
+        # Products as numpy sums, not `@`: a BLAS call may round differently from one process to another
+        # (threads, dispatch), and the estimator node must give the in-process numbers bit for bit.
+        p_phi = (self._p * phi).sum(axis=1)
+        denom = f + float((phi * p_phi).sum())
+        error = mu - float((phi * self._theta).sum())
         self._theta += p_phi * (error / denom)
         self._residual_sum = f * self._residual_sum + error * error
         self._residual_weight = f * self._residual_weight + 1.0
