@@ -694,9 +694,22 @@ SCENARIO = "Dry"
 SEED = 0
 
 
-def _config(out_dir: Path, **kwargs):
+BOUNDED_LOCKSTEP_SIM = {"lockstep_timeout": 0.5}
+BOUNDED_LOCKSTEP_CONTROLLER = {"input_wait": 0.25}
+"""Bounded-wait lockstep of the fault scenarios, wall s. Strict lockstep (the default) waits for every input and
+fails the run as stalled when one does not come, so a dropped or late message, a killed estimator or a paused
+controller can only stop it; the scenarios that test how the graph rides through lost inputs opt in to bounded waits
+(the controller answers without what did not come in ``input_wait``, the simulator holds the last valid command
+after ``lockstep_timeout``), as the nodes did by default before. Such a run depends on the machine's load."""
+
+
+def _config(out_dir: Path, bounded: bool = True, **kwargs):
+    """The scenarios' graph run; ``bounded`` adds the bounded-wait lockstep parameters (the scenario's own win)."""
     from ebrake_tools.orchestrator import GraphRunConfig
 
+    if bounded:
+        kwargs["sim_params"] = {**BOUNDED_LOCKSTEP_SIM, **kwargs.get("sim_params", {})}
+        kwargs["controller_params"] = {**BOUNDED_LOCKSTEP_CONTROLLER, **kwargs.get("controller_params", {})}
     return GraphRunConfig(scenario=SCENARIO, out_dir=Path(out_dir), policy="mlp", seed=SEED, **kwargs)
 
 
@@ -751,7 +764,7 @@ MEASUREMENT_MAX_TIME = 1.3
 
 
 MEASUREMENT_INPUT_WAIT, MEASUREMENT_LOCKSTEP_TIMEOUT = 1.0, 2.0
-"""Controller input_wait and simulator lockstep_timeout of this scenario, wall s (defaults 0.25 and 0.5). Its
+"""Controller input_wait and simulator lockstep_timeout of this scenario, wall s (BOUNDED_LOCKSTEP: 0.25 and 0.5). Its
 benign window is compared with the fault-free in-process loop to the last bit, which holds only while the
 controller waits for every estimate: once an estimator tick took more than 0.25 s on a loaded 2-core CI machine,
 the controller went on without it (as designed) and the graph left the reference. Each loss fault then costs one
@@ -1074,7 +1087,7 @@ def scenario_node_failure(out_dir: Path, node: str = "controller") -> ScenarioRe
     actions = [Action(0.2, "kill", node, tolerate=False)]
     error: NodeFailedError | None = None
     try:
-        run_graph(_config(out_dir, sim_params={"max_time": 2.0}, hooks=(Actions(actions),)))
+        run_graph(_config(out_dir, bounded=False, sim_params={"max_time": 2.0}, hooks=(Actions(actions),)))
     except NodeFailedError as exc:
         error = exc
     killed_wall = actions[0].result.get("wall")

@@ -29,6 +29,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from ebrake_msgs.msg import BrakeCommand, SimStatus, WheelStates
 from ebrake_sim.actuator_presets import check_preset_name
+from ebrake_sim.stall import STALL_EXIT, stalled_node
 from ebrake_tools.bag import acknowledged_counts
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
@@ -239,13 +240,24 @@ class GraphRunResult:
         return self.sim_time / self.wall_time if self.wall_time > 0 else float("nan")
 
 
+def _failure(node: NodeProcess, detail: str) -> NodeFailedError:
+    """The error for a node that exited: a lockstep stall names the node that stalled, not the one that waited."""
+    log = node.log_tail()
+    if node.returncode == STALL_EXIT:
+        stalled = stalled_node(log)
+        if stalled is not None and stalled != node.name:
+            return NodeFailedError(stalled, f"stalled in lockstep ({node.name} {detail}, waiting for it)", log)
+        return NodeFailedError(node.name, f"stalled in lockstep ({detail})", log)
+    return NodeFailedError(node.name, detail, log)
+
+
 def _check_alive(
     group: NodeGroup, allow_done: tuple[str, ...] = (), expected: set[int] | frozenset = frozenset()
 ) -> None:
     for node in group.nodes:
         code = node.returncode
         if code is not None and id(node) not in expected and not (code == 0 and node.name in allow_done):
-            raise NodeFailedError(node.name, f"exited with status {code}", node.log_tail())
+            raise _failure(node, f"exited with status {code}")
 
 
 class _Progress:
@@ -471,7 +483,8 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
         _call_hooks(config.hooks, "poll", run)
     end_wall = time.monotonic()
     if sim.returncode != 0:
-        raise NodeFailedError("sim", f"exited with status {sim.returncode}", sim.log_tail())
+        _check_alive(group, allow_done=(), expected=run.expected_exits | {id(sim)})  # a stalled controller first
+        raise _failure(sim, f"exited with status {sim.returncode}")
     # The FINISHED status may still be in flight when the process exits.
     deadline = time.monotonic() + 2.0
     while not (statuses and statuses[-1].state != SimStatus.STATE_RUNNING) and time.monotonic() < deadline:

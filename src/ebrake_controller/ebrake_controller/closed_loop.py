@@ -17,18 +17,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ebrake_controller.controller import Controller, ControllerConfig
 from ebrake_controller.interfaces import WHEELS
 from ebrake_controller.setpoint import ESTIMATE_POLICIES
-from ebrake_estimator.pipeline import EstimatorPipeline
 from ebrake_sim.actuator_presets import actuator_label, actuator_preset, resolve_actuator
 from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.landing import LandingRecorder, LandingResult
 from ebrake_sim.plant import REASON_DIVERGED, LandingConfig, Plant
 from ebrake_sim.runway import Scenario, load_scenario
+
+if TYPE_CHECKING:  # the pipeline's module loads the model stack; a run that only reads results never needs it
+    from ebrake_estimator.pipeline import EstimatorPipeline
 
 NO_MODE = -1
 """Mode recorded for the final row, which no command answers."""

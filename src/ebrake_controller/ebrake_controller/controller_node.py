@@ -1,8 +1,7 @@
 """ROS 2 node ``controller``: sliding mode anti-skid, one /brake_command per plant step.
 
 Thin shell around :class:`ebrake_controller.controller.Controller` (the object the
-in-process closed loop runs). For plant step k it waits, bounded by ``input_wait`` wall
-seconds, until it has
+in-process closed loop runs). For plant step k it waits until it has
 
 - both measurements of step k (``/ground_speed`` and ``/wheel_states``),
 - for the ``mlp`` and ``uncertainty_aware`` policies, the estimates of the estimator's
@@ -10,7 +9,12 @@ seconds, until it has
 - for the ``oracle`` policy, ``/ground_truth`` of step k,
 
 then publishes the command answering step k. In lockstep this makes the graph compute what
-the in-process loop computes. What did not arrive in time is treated as missing: a missing
+the in-process loop computes, whatever the load: with ``input_wait`` 0 (the default) the node
+waits for each of them however late it is, and if one has not come within ``stall_timeout``
+wall seconds it logs the node that publishes it (:mod:`ebrake_sim.stall`) and exits with
+``STALL_EXIT`` instead of answering without it. The rest of this paragraph is the bounded wait
+of wall-clock runs and of fault injection in lockstep (``input_wait`` > 0, which makes the run
+depend on load). What did not arrive within ``input_wait`` is treated as missing: a missing
 measurement part enters the core as NaN (anti-skid holds, then releases to the pilot's
 demand after ``measurement_timeout``), a missing estimate ages into the fallback set point.
 An input that once did not come in time (sensor loss, estimator process gone) is then waited
@@ -84,6 +88,7 @@ from ebrake_sim.input_guard import (
 from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.sensors import Measurement
 from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.stall import STALL_EXIT, stall_message
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -104,7 +109,16 @@ DIAGNOSTICS_EVERY = 100
 """Answered steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
 SPEED, WHEELS, ESTIMATES, CLOCK = "/ground_speed", "/wheel_states", "/friction_estimate", "/clock"
-STARTUP_ONLY = ("decimation", "lockstep", "input_wait", "lost_input_wait", "rate_hz", "aircraft_file", "use_sim_time")
+STARTUP_ONLY = (
+    "decimation",
+    "lockstep",
+    "input_wait",
+    "lost_input_wait",
+    "stall_timeout",
+    "rate_hz",
+    "aircraft_file",
+    "use_sim_time",
+)
 STATUS_MAX = STATUS_INVALID
 """Highest FrictionEstimate.STATUS_* value."""
 STAMP_SLACK_S = 1e-6
@@ -162,7 +176,21 @@ class ControllerNode(Node):
         self._lockstep = p("lockstep", True, ParameterDescriptor(description="wait for each step's inputs")).value
         self._input_wait = p(
             "input_wait",
-            *_wait_param("longest wait for a step's inputs; keep below the simulator's lockstep_timeout, wall s", 0.25),
+            *_wait_param(
+                "lockstep: 0 waits for every input of a step until stall_timeout (deterministic); > 0, for fault"
+                " injection only, the longest wait before answering without it (keep below the simulator's"
+                " lockstep_timeout), wall s",
+                0.0,
+            ),
+        ).value
+        self._stall_timeout = p(
+            "stall_timeout",
+            10.0,
+            ParameterDescriptor(
+                description="lockstep with input_wait 0: wall time a step may wait for an input before the run"
+                " fails as stalled (keep below the simulator's stall_timeout), s",
+                floating_point_range=[FloatingPointRange(from_value=0.1, to_value=3600.0)],
+            ),
         ).value
         self._lost_wait = p(
             "lost_input_wait",
@@ -175,6 +203,8 @@ class ControllerNode(Node):
         self.core = Controller(
             config_from_parameters(values), load_aircraft(aircraft_file or None), load_actuator(aircraft_file or None)
         )
+        self._strict = self._lockstep and self._input_wait == 0.0
+        """Lockstep that waits for every input (until stall_timeout) and never answers without one."""
         if not self._lockstep:
             # Wall-clock: never wait for an estimate, and for a step's second measurement at most half a period.
             self._input_wait = self._lost_wait = 0.5 / self._step_clock.rate_hz
@@ -455,7 +485,12 @@ class ControllerNode(Node):
         return missing
 
     def _deadline(self, pending: _Pending, missing: list[str]) -> float:
-        """Full wait while a missing input is expected in time, the short one when all of them are lost or late."""
+        """Full wait while a missing input is expected in time, the short one when all of them are lost or late.
+
+        In strict lockstep the wait is ``stall_timeout``, at whose end the run fails (:meth:`_stall`).
+        """
+        if self._strict:
+            return pending.created + self._stall_timeout
         expected = any(self._timely.get(topic, True) for topic in missing)
         return pending.created + (self._input_wait if expected else self._lost_wait)
 
@@ -588,6 +623,18 @@ class ControllerNode(Node):
         self.clock_waiter.destroy()
         super().destroy_node()
 
+    def _stall(self, pending: _Pending, missing: list[str]) -> None:
+        """Strict lockstep: an input did not come within stall_timeout; log who publishes it and exit STALL_EXIT.
+
+        Raises
+        ------
+        SystemExit
+            Always, with ``STALL_EXIT`` (the node's ``finally`` still releases it).
+        """
+        publishers = [info.node_name for topic in missing for info in self.get_publishers_info_by_topic(topic)]
+        self.get_logger().error(stall_message(pending.step, missing, publishers, self._stall_timeout))
+        raise SystemExit(STALL_EXIT)
+
     def spin_roll(self) -> None:
         """The node's loop: wait on the inputs, answer each step once complete or waited out.
 
@@ -621,7 +668,11 @@ class ControllerNode(Node):
             pending = self._pending or self._pending_from_tick()
             if pending is not None:
                 missing = self._missing(pending)
-                if not missing or time.monotonic() >= self._deadline(pending, missing):
+                if not missing:
+                    self._answer()
+                elif time.monotonic() >= self._deadline(pending, missing):
+                    if self._strict:
+                        self._stall(pending, missing)
                     self._answer()
             turns += 1
             if turns % SERVICE_EVERY == 0 or pending is None:

@@ -9,7 +9,8 @@
     seed: 0                    # sensor-noise seed, 1
     mode: lockstep             # lockstep | wall_clock
     rate_hz: 1000.0            # plant step rate, Hz
-    lockstep_timeout: 0.5      # lockstep: wall-time bound of the wait for each command, s
+    lockstep_timeout: 0.0      # lockstep: 0 waits for each command (deterministic); > 0 (fault injection) holds after it, s
+    stall_timeout: 20.0        # lockstep: wall time without the step's command after which the run fails (stalled), s
     start_timeout: 30.0        # wall-time bound of the wait for controller and listeners before step 0, s
     min_subscribers: 1         # subscribers on /wheel_states to wait for before step 0, 1
     sensor_noise: true         # false: ideal sensors (truth runs)

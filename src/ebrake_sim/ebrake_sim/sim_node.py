@@ -1,10 +1,13 @@
 """ROS 2 node around the plant: publishes the sensors, the ground truth and /clock; takes brake commands.
 
 Lockstep mode (deterministic): at step k the node publishes /clock (t_k), /ground_speed,
-/wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits up to
-``lockstep_timeout`` wall seconds for a /brake_command with ``step == k``, applies it and
-integrates to k + 1. A command that does not come in time is replaced by the last valid
-one (counted in ``SimStatus.missed_steps``); one with a torque that is NaN, inf, negative or
+/wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits
+for a /brake_command with ``step == k``, however late it is, applies it and integrates to k + 1, so
+the roll never depends on the machine's load. If none comes within ``stall_timeout`` wall seconds
+the graph has stalled: the node logs which node publishes the commands (:mod:`ebrake_sim.stall`)
+and exits with ``STALL_EXIT``. Only for fault injection, ``lockstep_timeout`` > 0 bounds the wait
+instead and a command that does not come in time is replaced by the last valid one (counted in
+``SimStatus.missed_steps``; the run then depends on load). A command with a torque that is NaN, inf, negative or
 above the actuator's ``max_torque`` is rejected, with a log line naming the topic, the field and
 the value, and the last valid command answers the step (``rejected_commands``); a command
 for another step is stale and ignored (counted on ``/diagnostics``). Every parameter is read at
@@ -27,7 +30,7 @@ The node stamps every message with plant time t_k = k dt and publishes /clock; i
 clock, so its own node clock ignores ``use_sim_time``. At the end of the roll the final
 state and a FINISHED (or ABORTED) SimStatus are published and the process exits with
 status 0; bad parameters, a missing controller in lockstep, or a diverged integration exit
-with status 1.
+with status 1, a stalled lockstep graph with ``STALL_EXIT``.
 """
 
 from __future__ import annotations
@@ -59,6 +62,7 @@ from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
 from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.stall import STALL_EXIT, stall_message
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
@@ -99,9 +103,13 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "rate_hz": (1000.0, ParameterDescriptor(
         description="plant step rate (one measurement and one command per step), Hz",
         floating_point_range=_float_range(MIN_RATE_HZ, MAX_RATE_HZ))),
-    "lockstep_timeout": (0.5, ParameterDescriptor(
-        description="lockstep: wall-time bound of the wait for each step's command, s",
-        floating_point_range=_float_range(0.001, 60.0))),
+    "lockstep_timeout": (0.0, ParameterDescriptor(
+        description="lockstep: 0 waits for each step's command until stall_timeout (deterministic); > 0, for fault"
+                    " injection only, holds the last valid command after this many wall s (the run depends on load), s",
+        floating_point_range=_float_range(0.0, 60.0))),
+    "stall_timeout": (20.0, ParameterDescriptor(
+        description="lockstep: wall time without the step's command after which the run fails as stalled, s",
+        floating_point_range=_float_range(0.1, 3600.0))),
     "start_timeout": (30.0, ParameterDescriptor(
         description="wall-time bound of the wait for the controller and the listeners before step 0, s",
         floating_point_range=_float_range(0.0, 3600.0))),
@@ -193,6 +201,7 @@ class SimNode(Node):
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
         self._mode = p["mode"]
         self._lockstep_timeout = p["lockstep_timeout"]
+        self._stall_timeout = p["stall_timeout"]
         self._start_timeout = p["start_timeout"]
         self._min_subscribers = p["min_subscribers"]
         aircraft_file = Path(p["aircraft_file"]) if p["aircraft_file"] else None
@@ -437,7 +446,8 @@ class SimNode(Node):
             self.get_logger().warning(f"starting without the full graph after {self._start_timeout} s: {detail}")
         start = time.monotonic()
         if self._mode == "lockstep":
-            self._run_lockstep()
+            if not self._run_lockstep():
+                return STALL_EXIT
         else:
             self._run_wall_clock(start)
         wall = time.monotonic() - start
@@ -457,8 +467,11 @@ class SimNode(Node):
         )
         return 1 if plant.reason not in (REASON_STOPPED, "max_time") else 0
 
-    def _run_lockstep(self) -> None:
-        plant, timeout = self.plant, self._lockstep_timeout
+    def _run_lockstep(self) -> bool:
+        """Run the roll in lockstep; False if the graph stalled (logged, naming the node)."""
+        plant = self.plant
+        hold = self._lockstep_timeout > 0.0
+        timeout = self._lockstep_timeout if hold else self._stall_timeout
         running = SimStatus.STATE_RUNNING
         while not plant.finished:
             self._answered = False
@@ -467,6 +480,12 @@ class SimNode(Node):
             while not self._answered:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0:
+                    if not hold:
+                        publishers = [i.node_name for i in self.get_publishers_info_by_topic(COMMAND_TOPIC)]
+                        self.get_logger().error(
+                            stall_message(plant.step_index, [COMMAND_TOPIC], publishers, self._stall_timeout)
+                        )
+                        return False
                     self.missed_steps += 1
                     if self._warn_throttle.allow():
                         self.get_logger().warning(
@@ -478,6 +497,7 @@ class SimNode(Node):
             plant.step(self._valid_command)
             if plant.step_index % SERVICE_EVERY == 0:
                 self._executor.spin_once(timeout_sec=0.0)
+        return True
 
     def _run_wall_clock(self, start: float) -> None:
         plant, dt = self.plant, self.plant.dt

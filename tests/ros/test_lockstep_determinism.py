@@ -1,0 +1,89 @@
+"""Lockstep is a function of (scenario, parameters, seed), whatever the load; a stalled graph fails loudly.
+
+The graph runs while a node is stopped (SIGSTOP) for longer than any wall-time bound the nodes used to
+apply in lockstep, and while a busy process competes for the CPU; its result must equal the in-process
+loop to the last bit (same run, same machine). A node stopped for longer than the stall timeout fails
+the run, and the failure names that node.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ebrake_controller.closed_loop import run_closed_loop
+from ebrake_controller.parameters import load_controller_config
+from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
+from ebrake_sim.aircraft import load_aircraft
+from ebrake_sim.plant import LandingConfig
+from ebrake_tools.bag_result import result_from_bag
+from ebrake_tools.faults import Action, Actions
+from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
+
+SCENARIO, SEED, TOUCHDOWN = "Dry", 4, 30.0
+"""A short roll (2.6 s of sim time) that regulates on the estimates."""
+PAUSE_AT, PAUSE_S = 0.3, 1.5
+"""Sim time at which a node is stopped, s, and for how long, wall s: longer than the old lockstep bounds (the
+controller's 0.25 s input_wait, the simulator's 0.5 s lockstep_timeout), well below the stall timeouts."""
+
+
+@pytest.fixture
+def busy_cpu():
+    """A process that spins on one core for the length of the test."""
+    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        yield proc
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)
+
+
+def _in_process():
+    pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
+    config = LandingConfig(touchdown_speed=TOUCHDOWN)
+    return run_closed_loop(SCENARIO, load_controller_config(policy="mlp"), pipeline, landing_config=config, seed=SEED)
+
+
+@pytest.mark.parametrize("paused", ["estimator", "controller"])
+def test_stopped_node_and_busy_cpu_leave_the_result_bit_equal_to_in_process(tmp_path, busy_cpu, paused):
+    actions = Actions([Action(PAUSE_AT, "pause", paused, duration=PAUSE_S)])
+    run = run_graph(
+        GraphRunConfig(
+            scenario=SCENARIO,
+            out_dir=tmp_path,
+            policy="mlp",
+            seed=SEED,
+            sim_params={"touchdown_speed": TOUCHDOWN},
+            hooks=(actions,),
+        )
+    )
+    assert actions.actions[0].result.get("resumed_sim_time") is not None, "the node was never stopped and resumed"
+    assert run.final_status.missed_steps == 0
+    graph = result_from_bag(run.bag, "mlp", SCENARIO, SEED)
+    local = _in_process()
+    assert graph.landing.stopping_distance == local.landing.stopping_distance
+    assert graph.landing.stopping_time == local.landing.stopping_time
+    # Every applied command (the graph's controller also answers the final state, which nothing applies). Not bit for
+    # bit: the nodes take sim time from the integer-ns stamp, the in-process loop from the plant's summed time, which
+    # moves the pilot's ramp by ~1e-11 N m; a command answered without an input would be off by far more.
+    assert np.max(np.abs(graph.landing.command[:-1] - local.landing.command[:-1])) < 1e-6
+
+
+def test_node_stopped_past_the_stall_timeout_fails_the_run_naming_it(tmp_path):
+    actions = Actions([Action(PAUSE_AT, "pause", "estimator", duration=30.0)])
+    config = GraphRunConfig(
+        scenario=SCENARIO,
+        out_dir=tmp_path,
+        policy="mlp",
+        seed=SEED,
+        sim_params={"touchdown_speed": TOUCHDOWN, "stall_timeout": 4.0},
+        controller_params={"stall_timeout": 1.0},
+        hooks=(actions,),
+    )
+    with pytest.raises(NodeFailedError) as info:
+        run_graph(config)
+    assert info.value.node == "estimator", str(info.value)
+    assert "stalled" in str(info.value) and "/friction_estimate" in str(info.value)
