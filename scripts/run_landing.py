@@ -200,6 +200,8 @@ def _run(args: argparse.Namespace) -> int:
         "deadline_misses": int(status.deadline_misses) if status else None,
         "total_wall_time_s": round(time.monotonic() - started, 1),
         "missing_from_bag": ", ".join(f"{t} {n}" for t, n in run.missing.items()) or "none",
+        # System-wide monotonic clock: a caller that noted it when starting this command gets the start-up time.
+        "first_step_monotonic_s": run.first_step_at,
     }
     if run.bag is None:
         print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator, **info}, indent=2))

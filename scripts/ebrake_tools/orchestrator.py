@@ -225,6 +225,8 @@ class GraphRunResult:
     missing : dict
         Messages of each simulator topic (``SIM_DATA_TOPICS``) that the simulator published and the
         bag does not hold (empty: the bag is complete).
+    first_step_at : float or None
+        ``time.monotonic()`` when the simulator's first status (step 0) arrived, s (None if none came).
     """
 
     bag: Path | None
@@ -233,6 +235,7 @@ class GraphRunResult:
     sim_time: float
     exit_codes: dict[str, int | None]
     missing: dict[str, int] = field(default_factory=dict)
+    first_step_at: float | None = None
 
     @property
     def real_time_factor(self) -> float:
@@ -507,4 +510,5 @@ def _roll(config: GraphRunConfig, run: GraphRun, executor: Executor, listeners: 
         sim_time=final.elapsed if final else 0.0,
         exit_codes=codes,
         missing=missing,
+        first_step_at=first_step_wall,
     )
