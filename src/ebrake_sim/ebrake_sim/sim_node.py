@@ -1,7 +1,7 @@
 """ROS 2 node around the plant: publishes the sensors, the ground truth and /clock; takes brake commands.
 
-Lockstep mode (deterministic): at step k the node publishes /clock (t_k), /ground_speed,
-/wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits
+Lockstep mode (deterministic): at step k the node publishes /clock (t_k; see below for how often),
+/ground_speed, /wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits
 for a /brake_command with ``step == k``, however late it is, applies it and integrates to k + 1, so
 the roll never depends on the machine's load. If none comes within ``stall_timeout`` wall seconds
 the graph has stalled: the node logs which node publishes the commands (:mod:`ebrake_sim.stall`)
@@ -23,8 +23,10 @@ after its period is a deadline miss (``deadline_misses``) and the schedule skips
 so one late step costs one miss (not a run of them while a fixed schedule catches up) and sim
 time falls behind wall time by the overrun, summed in ``schedule_slip`` (wall s, on
 ``/diagnostics`` and in the final log line).
-/clock goes out every ``WALL_CLOCK_PERIOD_S`` of sim time only: in real time the consumers' ROS
-time needs no step resolution, and each /clock message wakes every ``use_sim_time`` node.
+/clock goes out every ``WALL_CLOCK_PERIOD_S`` of sim time only, as in strict lockstep: the consumers'
+ROS time needs no step resolution (every message carries its step and stamp), and each /clock message
+wakes every ``use_sim_time`` node. Bounded-wait lockstep (``lockstep_timeout`` > 0) sends it every step,
+so that a controller can answer a step whose measurements were lost.
 
 The node stamps every message with plant time t_k = k dt and publishes /clock; it is the
 clock, so its own node clock ignores ``use_sim_time``. At the end of the roll the final
@@ -78,7 +80,7 @@ SERVICE_EVERY = 256
 STATUS_EVERY = 100
 """Steps between two RUNNING /sim_status messages (progress only; the final status is always sent)."""
 WALL_CLOCK_PERIOD_S = 0.01
-"""Wall-clock mode: sim time between two /clock messages, s (lockstep sends one every step)."""
+"""Sim time between two /clock messages, s (bounded-wait lockstep sends one every step)."""
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -223,7 +225,10 @@ class SimNode(Node):
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
         self.plant.reset(p["seed"])
         self._step_clock = StepClock(config.rate_hz)
-        self._clock_every = 1 if self._mode == "lockstep" else max(1, round(WALL_CLOCK_PERIOD_S * config.rate_hz))
+        # Per step only where a consumer may learn a step from /clock alone: the controller in bounded-wait
+        # lockstep answers steps whose measurements were lost. Otherwise each tick only wakes every use_sim_time node.
+        clock_per_step = self._mode == "lockstep" and self._lockstep_timeout > 0.0
+        self._clock_every = 1 if clock_per_step else max(1, round(WALL_CLOCK_PERIOD_S * config.rate_hz))
 
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
