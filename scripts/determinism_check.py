@@ -54,14 +54,15 @@ def main(argv: list[str] | None = None) -> int:
         try:
             with tempfile.TemporaryDirectory(prefix="determinism_") as out:
                 started = time.monotonic()
-                run = run_graph(GraphRunConfig(args.scenario, Path(out), seed=args.seed, record=False))
+                config = GraphRunConfig(args.scenario, Path(out), seed=args.seed, record=False, startup_timeout=120.0)
+                run = run_graph(config)
                 wall = time.monotonic() - started
         finally:
             for hog in hogs:
                 hog.kill()
                 hog.wait()
         status = run.final_status
-        got = (float(status.stopping_distance), float(status.stopping_time))
+        got = (float(status.stopping_distance), float(status.stopping_time))  # both compared to the bit
         row = {
             "run": i + 1,
             "loaded": loaded,

@@ -30,15 +30,24 @@ PAUSE_AT, PAUSE_S = 0.3, 1.5
 controller's 0.25 s input_wait, the simulator's 0.5 s lockstep_timeout), well below the stall timeouts."""
 
 
-@pytest.fixture
-def busy_cpu():
-    """A process that spins on one core for the length of the test."""
-    proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
-    try:
-        yield proc
-    finally:
-        proc.kill()
-        proc.wait(timeout=10)
+STARTUP_TIMEOUT = 120.0
+"""Wall bound of each connection at start-up, s: generous, the machine these tests run on may be loaded."""
+
+
+class BusyCpu:
+    """A graph hook that starts a process spinning on one core once the roll is under way, and stops it at the end."""
+
+    def __init__(self) -> None:
+        self.proc: subprocess.Popen | None = None
+
+    def poll(self, run) -> None:
+        if self.proc is None and run.statuses:
+            self.proc = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+
+    def finish(self, run) -> None:
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
 
 
 def _in_process():
@@ -48,8 +57,8 @@ def _in_process():
 
 
 @pytest.mark.parametrize("paused", ["estimator", "controller"])
-def test_stopped_node_and_busy_cpu_leave_the_result_bit_equal_to_in_process(tmp_path, busy_cpu, paused):
-    actions = Actions([Action(PAUSE_AT, "pause", paused, duration=PAUSE_S)])
+def test_stopped_node_and_busy_cpu_leave_the_result_bit_equal_to_in_process(tmp_path, paused):
+    actions, busy = Actions([Action(PAUSE_AT, "pause", paused, duration=PAUSE_S)]), BusyCpu()
     run = run_graph(
         GraphRunConfig(
             scenario=SCENARIO,
@@ -57,19 +66,19 @@ def test_stopped_node_and_busy_cpu_leave_the_result_bit_equal_to_in_process(tmp_
             policy="mlp",
             seed=SEED,
             sim_params={"touchdown_speed": TOUCHDOWN},
-            hooks=(actions,),
+            startup_timeout=STARTUP_TIMEOUT,
+            hooks=(actions, busy),
         )
     )
+    assert busy.proc is not None, "no competing load during the roll"
     assert actions.actions[0].result.get("resumed_sim_time") is not None, "the node was never stopped and resumed"
     assert run.final_status.missed_steps == 0
     graph = result_from_bag(run.bag, "mlp", SCENARIO, SEED)
     local = _in_process()
     assert graph.landing.stopping_distance == local.landing.stopping_distance
     assert graph.landing.stopping_time == local.landing.stopping_time
-    # Every applied command (the graph's controller also answers the final state, which nothing applies). Not bit for
-    # bit: the nodes take sim time from the integer-ns stamp, the in-process loop from the plant's summed time, which
-    # moves the pilot's ramp by ~1e-11 N m; a command answered without an input would be off by far more.
-    assert np.max(np.abs(graph.landing.command[:-1] - local.landing.command[:-1])) < 1e-6
+    # Every applied command, bit for bit (the graph's controller also answers the final state, which nothing applies).
+    assert np.array_equal(graph.landing.command[:-1], local.landing.command[:-1])
 
 
 def test_node_stopped_past_the_stall_timeout_fails_the_run_naming_it(tmp_path):
@@ -81,6 +90,7 @@ def test_node_stopped_past_the_stall_timeout_fails_the_run_naming_it(tmp_path):
         seed=SEED,
         sim_params={"touchdown_speed": TOUCHDOWN, "stall_timeout": 4.0},
         controller_params={"stall_timeout": 1.0},
+        startup_timeout=STARTUP_TIMEOUT,
         hooks=(actions,),
     )
     with pytest.raises(NodeFailedError) as info:

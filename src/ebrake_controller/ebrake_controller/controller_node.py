@@ -314,7 +314,7 @@ class ControllerNode(Node):
             self.guard.reject(topic, "step", k, why, k)
             return None, False
         self._last_step[topic] = k
-        return self._step_for(k, stamp_seconds(stamp)), True
+        return self._step_for(k, self._step_clock.time(k)), True
 
     def _step_for(self, step: int, stamp_time: float) -> _Pending:
         pending = self._pending
@@ -382,7 +382,7 @@ class ControllerNode(Node):
         if (why := step_problem(k, self._newest_tick[wheel])) is not None:
             guard.reject(ESTIMATES, "step", k, f"wheel {wheel}: {why}", k)
             return
-        stamp = stamp_seconds(msg.header.stamp)
+        stamp = self._step_clock.snap(msg.header.stamp.sec, msg.header.stamp.nanosec)
         tick_time = self._step_clock.time(k)
         problem = None
         if status > STATUS_MAX:

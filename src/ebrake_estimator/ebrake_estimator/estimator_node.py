@@ -191,7 +191,7 @@ class EstimatorNode(Node):
         self._last[topic] = k
         part = self._open.get(k)
         if part is None:
-            part = self._open[k] = [None, None, stamp_seconds(stamp)]
+            part = self._open[k] = [None, None, self._step_clock.time(k)]
         return part, True
 
     def _on_speed(self, msg: GroundSpeed) -> None:

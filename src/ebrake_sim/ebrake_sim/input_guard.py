@@ -140,14 +140,24 @@ class StepClock:
             raise ValueError(f"parameter rate_hz must be a finite number > 0 Hz, got {rate_hz!r}")
         self.rate_hz = float(rate_hz)
         self._step_ns = 1e9 / self.rate_hz
+        self._dt = 1.0 / self.rate_hz
 
     def stamp_ns(self, step: int) -> int:
         """Stamp of step ``step``, ns (the simulator's ``round(k * 1e9 / rate_hz)``)."""
         return round(step * self._step_ns)
 
     def time(self, step: int) -> float:
-        """Sim time of step ``step``, s."""
-        return step / self.rate_hz
+        """Sim time of step ``step``, s: the plant's own ``k * dt``, to the bit (a stamp's seconds may differ).
+
+        The nodes take a measurement's time from here, not from its stamp, so that the graph computes with the
+        numbers the in-process loop computes with.
+        """
+        return step * self._dt
+
+    def snap(self, sec: int, nanosec: int) -> float:
+        """A stamp as sim time, s: :meth:`time` of the step it is the stamp of, else its own seconds."""
+        step = round((sec * 1_000_000_000 + nanosec) / self._step_ns)
+        return self.time(step) if self.stamp_problem(step, sec, nanosec) is None else sec + 1e-9 * nanosec
 
     def stamp_problem(self, step: int, sec: int, nanosec: int) -> str | None:
         """Why a stamp (sec, nanosec) cannot belong to plant step ``step``, or None if it does."""
