@@ -54,7 +54,14 @@ def main(argv: list[str] | None = None) -> int:
         try:
             with tempfile.TemporaryDirectory(prefix="determinism_") as out:
                 started = time.monotonic()
-                config = GraphRunConfig(args.scenario, Path(out), seed=args.seed, record=False, startup_timeout=120.0)
+                config = GraphRunConfig(
+                    args.scenario,
+                    Path(out),
+                    seed=args.seed,
+                    record=False,
+                    sim_params={"start_timeout": 120.0},  # start-up under load is slow; the roll is what is checked
+                    startup_timeout=120.0,
+                )
                 run = run_graph(config)
                 wall = time.monotonic() - started
         finally:

@@ -65,7 +65,7 @@ def test_stopped_node_and_busy_cpu_leave_the_result_bit_equal_to_in_process(tmp_
             out_dir=tmp_path,
             policy="mlp",
             seed=SEED,
-            sim_params={"touchdown_speed": TOUCHDOWN},
+            sim_params={"touchdown_speed": TOUCHDOWN, "start_timeout": STARTUP_TIMEOUT},
             startup_timeout=STARTUP_TIMEOUT,
             hooks=(actions, busy),
         )
@@ -88,7 +88,7 @@ def test_node_stopped_past_the_stall_timeout_fails_the_run_naming_it(tmp_path):
         out_dir=tmp_path,
         policy="mlp",
         seed=SEED,
-        sim_params={"touchdown_speed": TOUCHDOWN, "stall_timeout": 4.0},
+        sim_params={"touchdown_speed": TOUCHDOWN, "stall_timeout": 4.0, "start_timeout": STARTUP_TIMEOUT},
         controller_params={"stall_timeout": 1.0},
         startup_timeout=STARTUP_TIMEOUT,
         hooks=(actions,),
