@@ -71,7 +71,16 @@ def _graph(scenario: str, record: bool, probe: CpuProbe | None) -> dict:
 
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as out:
         hooks = (probe,) if probe is not None else ()
-        run = run_graph(GraphRunConfig(scenario=scenario, out_dir=Path(out), record=record, hooks=hooks))
+        # Generous start-up bounds: start-up on a loaded machine can take over the default 30 s; the roll is measured.
+        config = GraphRunConfig(
+            scenario=scenario,
+            out_dir=Path(out),
+            record=record,
+            sim_params={"start_timeout": 120.0},
+            startup_timeout=120.0,
+            hooks=hooks,
+        )
+        run = run_graph(config)
     steps = int(run.final_status.step)
     figures = {
         "steps": steps,
@@ -100,8 +109,8 @@ def _command(scenario: str) -> dict:
             timeout=900,
         )
         ended = time.monotonic()
-    if proc.returncode != 0:
-        raise RuntimeError(f"run_landing.py failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    if proc.returncode != 0:  # reported, not fatal: run_landing.py keeps the default start-up bounds
+        return {"failed": proc.stderr.strip().splitlines()[0][:300], "command_wall_s": round(ended - started, 2)}
     info = json.loads(proc.stdout[: proc.stdout.rindex("}") + 1])
     return {
         "start_to_first_step_s": round(info["first_step_monotonic_s"] - started, 3),
@@ -166,9 +175,11 @@ def main(argv: list[str] | None = None) -> int:
     }
     median["ratio_wall"] = round(median["graph_wall_us_per_step"] / median["in_process_wall_us_per_step"], 2)
     median["ratio_cpu"] = round(median["graph_cpu_us_per_step"] / median["in_process_cpu_us_per_step"], 2)
-    if runs["command"]:
-        median["start_to_first_step_s"] = _median(runs["command"], "start_to_first_step_s")
-        median["rtf_command"] = _median(runs["command"], "rtf")
+    done = [r for r in runs["command"] if "failed" not in r]
+    if done:
+        median["start_to_first_step_s"] = _median(done, "start_to_first_step_s")
+        median["rtf_command"] = _median(done, "rtf")
+        median["command_runs"] = f"{len(done)} of {len(runs['command'])}"
     doc = {
         "scenario": args.scenario,
         "runs": args.runs,
@@ -188,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"real-time factor: with recorder {m['rtf_recorder']}, without {m['rtf_no_recorder']}"
           + (f", run_landing.py {m['rtf_command']}" if "rtf_command" in m else ""))  # fmt: skip
     if "start_to_first_step_s" in m:
-        print(f"start of run_landing.py to first sim step: {m['start_to_first_step_s']} s")
+        print(f"start of run_landing.py to first sim step: {m['start_to_first_step_s']} s ({m['command_runs']} runs)")
     print("CPU share: " + ", ".join(f"{n} {v:.0%}" for n, v in m["cpu_share"].items()))
     print(f"medians of {args.runs} runs; load average {doc['load_average_at_start']} -> {doc['load_average_at_end']}")
     return 0
