@@ -13,6 +13,10 @@ and is shared by the tests that check one requirement each against its measured 
 
 Figures (times, counts, torque errors) are what ``scripts/run_faults.py`` prints into
 docs/faults.md; wall-clock timings are never asserted.
+
+The scenarios that lose, delay or stop inputs run the bounded-wait lockstep
+(``ebrake_tools.faults.BOUNDED_LOCKSTEP_*``): the default, strict lockstep waits for every input and can
+only fail as stalled when one is lost, which ``tests/ros/test_lockstep_determinism.py`` checks.
 """
 
 from __future__ import annotations
