@@ -3,7 +3,7 @@
 Runs the landing (lockstep, 1 kHz, S = 500, mlp) ``--runs`` times through the graph without the recorder, the
 last ``--loaded`` of them while ``--busy`` processes spin on the CPU, and compares every graph stopping distance
 and stopping time with the in-process loop's (same seed, same machine: bit equality is meaningful here). Prints
-one line per run and a JSON summary; exits 1 if any run differs.
+one line per run and a JSON summary; exits 1 if any run differs or fails (a failed run is reported, not compared).
 
 Example::
 
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
     from ebrake_sim.aircraft import load_aircraft
-    from ebrake_tools.orchestrator import GraphRunConfig, run_graph
+    from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
     local = run_closed_loop(args.scenario, load_controller_config(policy="mlp"), pipeline, seed=args.seed).landing
@@ -64,6 +64,10 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 run = run_graph(config)
                 wall = time.monotonic() - started
+        except NodeFailedError as exc:  # reported and counted: a run that did not end cleanly proves nothing either way
+            rows.append({"run": i + 1, "loaded": loaded, "failed": str(exc).splitlines()[0]})
+            print(json.dumps(rows[-1]), flush=True)
+            continue
         finally:
             for hog in hogs:
                 hog.kill()
@@ -83,6 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         rows.append(row)
         print(json.dumps(row), flush=True)
+    failed = [r for r in rows if "failed" in r]
+    rows = [r for r in rows if "failed" not in r]
     summary = {
         "scenario": args.scenario,
         "seed": args.seed,
@@ -92,10 +98,11 @@ def main(argv: list[str] | None = None) -> int:
         "busy_processes": args.busy,
         "equal": sum(r["equal"] for r in rows),
         "equal_loaded": sum(r["equal"] for r in rows if r["loaded"]),
-        "rtf_min_max": [min(r["rtf"] for r in rows), max(r["rtf"] for r in rows)],
+        "failed_runs": len(failed),
+        "rtf_min_max": [min(r["rtf"] for r in rows), max(r["rtf"] for r in rows)] if rows else None,
     }
     print(json.dumps(summary, indent=2))
-    return 0 if summary["equal"] == summary["runs"] else 1
+    return 0 if summary["equal"] == summary["runs"] and not failed else 1
 
 
 if __name__ == "__main__":
