@@ -312,14 +312,15 @@ def _wall_clock_controller():
 def _reference_torques(node, steps: list[int]) -> list[tuple[float, float]]:
     """The core alone answering ``steps`` in turn: what the node must send for them."""
     from ebrake_controller.controller import Controller
-    from ebrake_sim.input_guard import stamp_seconds
+    from ebrake_sim.plant import LandingConfig
     from ebrake_sim.sensors import Measurement
 
     core = Controller(node.core.config, node.core.aircraft, node.core.actuator)
+    dt = LandingConfig(rate_hz=1000.0).dt  # a step's sim time is the plant's k * dt, as the node takes it
     out = []
     for k in steps:
         speed, wheels = _step_messages(k)
-        m = Measurement(speed.step, stamp_seconds(speed.header.stamp), speed.speed, tuple(wheels.angular_rate.tolist()),
+        m = Measurement(speed.step, speed.step * dt, speed.speed, tuple(wheels.angular_rate.tolist()),
                         tuple(wheels.brake_torque.tolist()))  # fmt: skip
         out.append(core.command(m).torque)
     return out
