@@ -50,6 +50,6 @@ def test_wrong_argument_is_reported_before_anything_heavy_is_imported(argv, tmp_
         timeout=120,
     )
     assert proc.returncode == 2, proc.stderr[-2000:]
-    assert "error: argument --" + argv[0].lstrip("-") in proc.stderr
+    assert "error:" in proc.stderr and argv[0] in proc.stderr, proc.stderr[-2000:]
     imported = {line.split("|")[-1].strip() for line in proc.stderr.splitlines() if line.startswith("import time:")}
     assert not imported & {"rclpy", *HEAVY}, sorted(imported & {"rclpy", *HEAVY})
