@@ -1,10 +1,13 @@
 """ROS 2 node around the plant: publishes the sensors, the ground truth and /clock; takes brake commands.
 
-Lockstep mode (deterministic): at step k the node publishes /clock (t_k), /ground_speed,
-/wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits up to
-``lockstep_timeout`` wall seconds for a /brake_command with ``step == k``, applies it and
-integrates to k + 1. A command that does not come in time is replaced by the last valid
-one (counted in ``SimStatus.missed_steps``); one with a torque that is NaN, inf, negative or
+Lockstep mode (deterministic): at step k the node publishes /clock (t_k; see below for how often),
+/ground_speed, /wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits
+for a /brake_command with ``step == k``, however late it is, applies it and integrates to k + 1, so
+the roll never depends on the machine's load. If none comes within ``stall_timeout`` wall seconds
+the graph has stalled: the node logs which node publishes the commands (:mod:`ebrake_sim.stall`)
+and exits with ``STALL_EXIT``. Only for fault injection, ``lockstep_timeout`` > 0 bounds the wait
+instead and a command that does not come in time is replaced by the last valid one (counted in
+``SimStatus.missed_steps``; the run then depends on load). A command with a torque that is NaN, inf, negative or
 above the actuator's ``max_torque`` is rejected, with a log line naming the topic, the field and
 the value, and the last valid command answers the step (``rejected_commands``); a command
 for another step is stale and ignored (counted on ``/diagnostics``), except one at most ``EARLY_STEPS``
@@ -23,14 +26,16 @@ after its period is a deadline miss (``deadline_misses``) and the schedule skips
 so one late step costs one miss (not a run of them while a fixed schedule catches up) and sim
 time falls behind wall time by the overrun, summed in ``schedule_slip`` (wall s, on
 ``/diagnostics`` and in the final log line).
-/clock goes out every ``WALL_CLOCK_PERIOD_S`` of sim time only: in real time the consumers' ROS
-time needs no step resolution, and each /clock message wakes every ``use_sim_time`` node.
+/clock goes out every ``WALL_CLOCK_PERIOD_S`` of sim time only, as in strict lockstep: the consumers'
+ROS time needs no step resolution (every message carries its step and stamp), and each /clock message
+wakes every ``use_sim_time`` node. Bounded-wait lockstep (``lockstep_timeout`` > 0) sends it every step,
+so that a controller can answer a step whose measurements were lost.
 
 The node stamps every message with plant time t_k = k dt and publishes /clock; it is the
 clock, so its own node clock ignores ``use_sim_time``. At the end of the roll the final
 state and a FINISHED (or ABORTED) SimStatus are published and the process exits with
 status 0; bad parameters, a missing controller in lockstep, or a diverged integration exit
-with status 1.
+with status 1, a stalled lockstep graph with ``STALL_EXIT``.
 """
 
 from __future__ import annotations
@@ -62,6 +67,7 @@ from ebrake_sim.plant import MAX_RATE_HZ, MAX_TIME_S, MIN_RATE_HZ, MIN_STOP_SPEE
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
 from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.stall import STALL_EXIT, stall_message
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
@@ -79,7 +85,7 @@ STATUS_EVERY = 100
 EARLY_STEPS = 10
 """Lockstep: a command this many steps ahead of the plant at most is kept until the plant gets there."""
 WALL_CLOCK_PERIOD_S = 0.01
-"""Wall-clock mode: sim time between two /clock messages, s (lockstep sends one every step)."""
+"""Sim time between two /clock messages, s (bounded-wait lockstep sends one every step)."""
 
 
 def _float_range(low: float, high: float) -> list[FloatingPointRange]:
@@ -104,9 +110,13 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "rate_hz": (1000.0, ParameterDescriptor(
         description="plant step rate (one measurement and one command per step), Hz",
         floating_point_range=_float_range(MIN_RATE_HZ, MAX_RATE_HZ))),
-    "lockstep_timeout": (0.5, ParameterDescriptor(
-        description="lockstep: wall-time bound of the wait for each step's command, s",
-        floating_point_range=_float_range(0.001, 60.0))),
+    "lockstep_timeout": (0.0, ParameterDescriptor(
+        description="lockstep: 0 waits for each step's command until stall_timeout (deterministic); > 0, for fault"
+                    " injection only, holds the last valid command after this many wall s (the run depends on load), s",
+        floating_point_range=_float_range(0.0, 60.0))),
+    "stall_timeout": (20.0, ParameterDescriptor(
+        description="lockstep: wall time without the step's command after which the run fails as stalled, s",
+        floating_point_range=_float_range(0.1, 3600.0))),
     "start_timeout": (30.0, ParameterDescriptor(
         description="wall-time bound of the wait for the controller and the listeners before step 0, s",
         floating_point_range=_float_range(0.0, 3600.0))),
@@ -202,6 +212,7 @@ class SimNode(Node):
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
         self._mode = p["mode"]
         self._lockstep_timeout = p["lockstep_timeout"]
+        self._stall_timeout = p["stall_timeout"]
         self._start_timeout = p["start_timeout"]
         self._min_subscribers = p["min_subscribers"]
         self._session = p["session"]
@@ -224,7 +235,10 @@ class SimNode(Node):
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)
         self.plant.reset(p["seed"])
         self._step_clock = StepClock(config.rate_hz)
-        self._clock_every = 1 if self._mode == "lockstep" else max(1, round(WALL_CLOCK_PERIOD_S * config.rate_hz))
+        # Per step only where a consumer may learn a step from /clock alone: the controller in bounded-wait
+        # lockstep answers steps whose measurements were lost. Otherwise each tick only wakes every use_sim_time node.
+        clock_per_step = self._mode == "lockstep" and self._lockstep_timeout > 0.0
+        self._clock_every = 1 if clock_per_step else max(1, round(WALL_CLOCK_PERIOD_S * config.rate_hz))
 
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST,
@@ -469,7 +483,8 @@ class SimNode(Node):
             self.get_logger().warning(f"starting without the full graph after {self._start_timeout} s: {detail}")
         start = time.monotonic()
         if self._mode == "lockstep":
-            self._run_lockstep()
+            if not self._run_lockstep():
+                return STALL_EXIT
         else:
             self._run_wall_clock(start)
         wall = time.monotonic() - start
@@ -490,8 +505,11 @@ class SimNode(Node):
         )
         return 1 if plant.reason not in (REASON_STOPPED, "max_time") else 0
 
-    def _run_lockstep(self) -> None:
-        plant, timeout = self.plant, self._lockstep_timeout
+    def _run_lockstep(self) -> bool:
+        """Run the roll in lockstep; False if the graph stalled (logged, naming the node)."""
+        plant = self.plant
+        hold = self._lockstep_timeout > 0.0
+        timeout = self._lockstep_timeout if hold else self._stall_timeout
         running = SimStatus.STATE_RUNNING
         early = self._early
         while not plant.finished:
@@ -508,6 +526,12 @@ class SimNode(Node):
             while not self._answered:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0.0:
+                    if not hold:
+                        publishers = [i.node_name for i in self.get_publishers_info_by_topic(COMMAND_TOPIC)]
+                        self.get_logger().error(
+                            stall_message(plant.step_index, [COMMAND_TOPIC], publishers, self._stall_timeout)
+                        )
+                        return False
                     self.missed_steps += 1
                     if self._warn_throttle.allow():
                         self.get_logger().warning(
@@ -519,6 +543,7 @@ class SimNode(Node):
             plant.step(self._valid_command)
             if plant.step_index % SERVICE_EVERY == 0:
                 self._executor.spin_once(timeout_sec=0.0)
+        return True
 
     def _run_wall_clock(self, start: float) -> None:
         plant, dt = self.plant, self.plant.dt
