@@ -30,9 +30,9 @@ for _path in [ROOT / "src" / p for p in ("ebrake_sim", "ebrake_estimator", "ebra
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
-from ebrake_estimator.artifact import DEFAULT_ARTIFACT  # noqa: E402
-from ebrake_tools.campaign.spec import SpecError, default_context, load_spec  # noqa: E402
-from ebrake_tools.campaign.store import CampaignLockedError, ResultStore  # noqa: E402
+DEFAULT_MODEL = ROOT / "src" / "ebrake_estimator" / "models" / "slip_mlp.pt"
+"""The committed artifact (ebrake_estimator.artifact.DEFAULT_ARTIFACT, named here so that a wrong argument
+is reported before torch is imported)."""
 
 
 def code_commit() -> str:
@@ -55,7 +55,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="LocalCluster worker processes, one thread each (default: one per core)")  # fmt: skip
     parser.add_argument("--dashboard", default=":8787", help="LocalCluster dashboard address (:0 for any port)")
-    parser.add_argument("--model", type=Path, default=DEFAULT_ARTIFACT, help="trained estimator artifact")
+    parser.add_argument("--model", type=Path, default=DEFAULT_MODEL, help="trained estimator artifact")
     parser.add_argument("--only", metavar="KEY", help="run only the landing whose key starts with KEY")
     parser.add_argument("--retry-failed", action="store_true", help="run landings with a failed row again")
     parser.add_argument("--dry-run", action="store_true", help="validate and count, run nothing")
@@ -75,6 +75,9 @@ def _stop_on_sigterm(signum, frame) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
     args = parse_args(argv)
+    from ebrake_tools.campaign.spec import SpecError, default_context, load_spec
+    from ebrake_tools.campaign.store import CampaignLockedError, ResultStore
+
     context = default_context(args.model)
     try:
         campaign = load_spec(args.spec, context)
