@@ -30,13 +30,15 @@ ROOT = Path(__file__).resolve().parents[3]
 SOURCE_PACKAGES = ("ebrake_sim", "ebrake_estimator", "ebrake_controller")
 ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 """Thread-pool variables set to 1 for the workers: the worker processes are the parallelism."""
+PREFLIGHT_TIMEOUT_S = 600.0
+"""Wall bound on the first task (a worker's start and imports, minutes on a heavily loaded machine), s."""
 
 
 def worker_pythonpath() -> str:
     """PYTHONPATH a worker needs: the source packages, then scripts/ (ebrake_tools), then the caller's."""
     paths = [str(ROOT / "src" / p) for p in SOURCE_PACKAGES] + [str(ROOT / "scripts")]
-    rest = os.environ.get("PYTHONPATH", "")
-    return os.pathsep.join(paths + ([rest] if rest else []))
+    rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p not in paths]
+    return os.pathsep.join(paths + rest)
 
 
 def _preflight() -> dict[str, Any]:
@@ -84,7 +86,7 @@ def start_client(scheduler: str | None, workers: int, dashboard: str = ":8787"):
     else:
         client = Client(scheduler, timeout="10s")
     try:
-        client.submit(_preflight, pure=False).result(timeout=120)
+        client.submit(_preflight, pure=False).result(timeout=PREFLIGHT_TIMEOUT_S)
     except Exception as exc:
         client.close()
         if cluster is not None:

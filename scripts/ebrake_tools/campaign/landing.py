@@ -37,6 +37,13 @@ STEADY_AFTER = 1.0
 METRIC_COLUMNS = tuple(RunMetrics.__dataclass_fields__) + ("normalized_sigma_steady",)
 """Every figure of a row: compute_metrics' fields and the steady normalized sigma."""
 RUNNERS = ("in_process", "graph")
+GRAPH_INPUT_WAIT = 2.0
+"""Controller ``input_wait`` of a graph landing, wall s: on a loaded machine an estimator tick (or the
+estimator's start, 20 x this) may take long; in lockstep a longer wait changes no result, only what a run
+tolerates before it treats an input as missing."""
+GRAPH_LOCKSTEP_TIMEOUT = 5.0
+"""Simulator ``lockstep_timeout`` of a graph landing, wall s (above GRAPH_INPUT_WAIT, so the controller's
+answer comes before the simulator gives up on it)."""
 ERROR_CHARS = 2000
 """Longest error text kept in a failed row."""
 
@@ -81,8 +88,8 @@ def _aircraft_file(resolved: Resolved, folder: Path) -> Path:
     return path
 
 
-def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved) -> ClosedLoopResult:
-    """The landing through the ROS graph (lockstep, recorded), rebuilt from its bag."""
+def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved) -> tuple[ClosedLoopResult, int]:
+    """The landing through the ROS graph (lockstep, recorded), rebuilt from its bag, and its missed steps."""
     from ebrake_tools.bag_result import result_from_bag
     from ebrake_tools.orchestrator import GraphRunConfig, run_graph
 
@@ -90,15 +97,16 @@ def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved
     aircraft_file = str(_aircraft_file(resolved, out_dir))
     lc = resolved.landing
     sim = {"aircraft_file": aircraft_file, "sensor_noise": lc.sensor_noise, "stop_speed": lc.stop_speed,
-           "max_time": lc.max_time, "rate_hz": lc.rate_hz,
+           "max_time": lc.max_time, "rate_hz": lc.rate_hz, "lockstep_timeout": GRAPH_LOCKSTEP_TIMEOUT,
            "touchdown_speed": 0.0 if lc.touchdown_speed is None else lc.touchdown_speed}  # fmt: skip
     controller = {k: v for k, v in resolved.controller.items() if k != "policy"}
     config = GraphRunConfig(scenario=landing.scenario_source, out_dir=out_dir, policy=landing.base_policy,
                             seed=landing.seed, sim_params=sim, controller_params={**controller,
-                            "aircraft_file": aircraft_file},
+                            "aircraft_file": aircraft_file, "input_wait": GRAPH_INPUT_WAIT},
                             estimator_params={"model_path": model, "aircraft_file": aircraft_file})  # fmt: skip
     run = run_graph(config)
-    return result_from_bag(run.bag, landing.base_policy, landing.scenario, landing.seed)
+    missed = -1 if run.final_status is None else int(run.final_status.missed_steps)
+    return result_from_bag(run.bag, landing.base_policy, landing.scenario, landing.seed), missed
 
 
 def base_row(landing: Landing, runner: str, parameter_names: tuple[str, ...], context: dict[str, Any]) -> dict:
@@ -122,6 +130,7 @@ def base_row(landing: Landing, runner: str, parameter_names: tuple[str, ...], co
         "steps": 0,
         "twin_stopping_distance": math.nan,
         "twin_equal": None,
+        "graph_missed_steps": None,
         "wall_s": math.nan,
         "cpu_s": math.nan,
         "worker": f"{socket.gethostname()}:{os.getpid()}",
@@ -162,7 +171,9 @@ def run_landing(
         resolved = resolve(landing.param_dict, landing.base_policy, landing.fixed_setpoint)
         if runner == "graph":
             attempt = f"{landing.key}-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
-            result = run_on_graph(landing, model, Path(out_dir) / "graph" / attempt, resolved)
+            result, row["graph_missed_steps"] = run_on_graph(
+                landing, model, Path(out_dir) / "graph" / attempt, resolved
+            )
             twin = run_in_process(landing, model, resolved)
             row["twin_stopping_distance"] = float(twin.landing.stopping_distance)
             row["twin_equal"] = bool(result.landing.stopping_distance == twin.landing.stopping_distance)
