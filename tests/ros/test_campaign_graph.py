@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import pytest
+
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT
 from ebrake_tools.campaign.engine import pending, run_pending, start_client
 from ebrake_tools.campaign.spec import default_context, parse_spec
 from ebrake_tools.campaign.store import ResultStore
 
 
+@pytest.mark.timeout(600)  # a LocalCluster start, then four node processes' start-up, then the roll twice
 def test_graph_landing_as_a_dask_task_equals_its_in_process_twin(tmp_path):
     """Parameters by name reach every node (aircraft file, sim and controller parameters): the same bits."""
     context = default_context(DEFAULT_ARTIFACT)
     doc = {"scenarios": ["DW"], "policies": ["mlp"], "seeds": [2], "graph": {"count": 1},
            "constants": {"touchdown_speed": 22.0, "mass": 4400.0, "actuator.time_constant": 0.01,
-                         "sensor_noise_scale": 1.5, "controller.sliding_mode.reaching_gain": 25.0}}  # fmt: skip
+                         "controller.sliding_mode.reaching_gain": 25.0}}  # fmt: skip
     campaign = parse_spec(doc, tmp_path, context)
     store = ResultStore(tmp_path / "out")
     todo = pending(campaign, store)

@@ -44,6 +44,8 @@ tolerates before it treats an input as missing."""
 GRAPH_LOCKSTEP_TIMEOUT = 5.0
 """Simulator ``lockstep_timeout`` of a graph landing, wall s (above GRAPH_INPUT_WAIT, so the controller's
 answer comes before the simulator gives up on it)."""
+GRAPH_STARTUP_TIMEOUT = 120.0
+"""Wall bound on the discovery of each graph connection, s (node start-up takes tens of seconds on a loaded machine)."""
 ERROR_CHARS = 2000
 """Longest error text kept in a failed row."""
 
@@ -103,7 +105,8 @@ def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved
     config = GraphRunConfig(scenario=landing.scenario_source, out_dir=out_dir, policy=landing.base_policy,
                             seed=landing.seed, sim_params=sim, controller_params={**controller,
                             "aircraft_file": aircraft_file, "input_wait": GRAPH_INPUT_WAIT},
-                            estimator_params={"model_path": model, "aircraft_file": aircraft_file})  # fmt: skip
+                            estimator_params={"model_path": model, "aircraft_file": aircraft_file},
+                            startup_timeout=GRAPH_STARTUP_TIMEOUT)  # fmt: skip
     run = run_graph(config)
     missed = -1 if run.final_status is None else int(run.final_status.missed_steps)
     return result_from_bag(run.bag, landing.base_policy, landing.scenario, landing.seed), missed
