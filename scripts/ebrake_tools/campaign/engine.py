@@ -30,6 +30,9 @@ ROOT = Path(__file__).resolve().parents[3]
 SOURCE_PACKAGES = ("ebrake_sim", "ebrake_estimator", "ebrake_controller")
 ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 """Thread-pool variables set to 1 for the workers: the worker processes are the parallelism."""
+LOCAL_WORKER_TTL = "30 minutes"
+"""Heartbeat silence after which the scheduler restarts a LocalCluster worker (Dask's default 5 minutes restarted
+a live worker on a machine loaded twelve-fold; a dead worker is seen at once through its closed connection)."""
 PREFLIGHT_TIMEOUT_S = 600.0
 """Wall bound on the first task (a worker's start and imports, minutes on a heavily loaded machine), s."""
 
@@ -74,10 +77,12 @@ def start_client(scheduler: str | None, workers: int, dashboard: str = ":8787"):
     RuntimeError
         Workers that cannot import the campaign's task module (the message says how to start them).
     """
+    import dask
     from distributed import Client, LocalCluster
 
     cluster = None
     if scheduler is None:
+        dask.config.set({"distributed.scheduler.worker-ttl": LOCAL_WORKER_TTL})
         os.environ["PYTHONPATH"] = worker_pythonpath()
         for name in ONE_THREAD:
             os.environ[name] = "1"
