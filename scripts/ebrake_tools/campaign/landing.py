@@ -73,9 +73,13 @@ def steady_normalized_sigma(result: ClosedLoopResult) -> float:
     return float(np.median(est.normalized_sigma[steady])) if steady.any() else math.nan
 
 
+def _resolve(landing: Landing) -> Resolved:
+    return resolve(landing.param_dict, landing.base_policy, landing.fixed_setpoint, landing.scenario_actuator)
+
+
 def run_in_process(landing: Landing, model: str, resolved: Resolved | None = None) -> ClosedLoopResult:
     """The closed loop of ``landing`` in this process (the estimator runs for every policy, as in campaign.py)."""
-    r = resolved if resolved is not None else resolve(landing.param_dict, landing.base_policy, landing.fixed_setpoint)
+    r = resolved if resolved is not None else _resolve(landing)
     return run_closed_loop(landing.scenario_source, r.controller_config, _pipeline(model, r.aircraft),
                            aircraft=r.aircraft, landing_config=r.landing, seed=landing.seed)  # fmt: skip
 
@@ -101,6 +105,9 @@ def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved
     sim = {"aircraft_file": aircraft_file, "sensor_noise": lc.sensor_noise, "stop_speed": lc.stop_speed,
            "max_time": lc.max_time, "rate_hz": lc.rate_hz, "lockstep_timeout": GRAPH_LOCKSTEP_TIMEOUT,
            "touchdown_speed": 0.0 if lc.touchdown_speed is None else lc.touchdown_speed}  # fmt: skip
+    preset = landing.param_dict.get("actuator.preset")
+    if preset is not None:
+        sim["actuator"] = preset
     controller = {k: v for k, v in resolved.controller.items() if k != "policy"}
     config = GraphRunConfig(scenario=landing.scenario_source, out_dir=out_dir, policy=landing.base_policy,
                             seed=landing.seed, sim_params=sim, controller_params={**controller,
@@ -171,7 +178,7 @@ def run_landing(
             raise RuntimeError(f"model artifact {model!r} changed since the campaign was expanded")
         if file_sha256(scenario_file(landing.scenario_source)) != landing.scenario_sha:
             raise RuntimeError(f"scenario file of {landing.scenario_source!r} changed since the campaign was expanded")
-        resolved = resolve(landing.param_dict, landing.base_policy, landing.fixed_setpoint)
+        resolved = _resolve(landing)
         if runner == "graph":
             attempt = f"{landing.key}-{time.strftime('%Y%m%dT%H%M%S')}-{os.getpid()}"
             result, row["graph_missed_steps"] = run_on_graph(

@@ -124,8 +124,14 @@ def _defaults() -> tuple[AircraftParams, ActuatorParams, SensorParams, dict[str,
     return load_aircraft(), load_actuator(), load_sensors(), read_parameters()
 
 
-def resolve(params: Mapping[str, Any], policy: str, fixed_setpoint: float | None = None) -> Resolved:
+def resolve(
+    params: Mapping[str, Any], policy: str, fixed_setpoint: float | None = None, scenario_actuator: str | None = None
+) -> Resolved:
     """Configs of a landing from its parameters (canonical or short names) and its policy.
+
+    The actuator is the preset ``actuator.preset`` names, else the preset the scenario file names
+    (``scenario_actuator``), else the aircraft file's (the precedence of ``run_closed_loop``), then
+    any ``actuator.<field>`` on top.
 
     Raises
     ------
@@ -154,6 +160,8 @@ def resolve(params: Mapping[str, Any], policy: str, fixed_setpoint: float | None
         aircraft, **{k: _typed(_AIRCRAFT[k], v) for k, v in groups["aircraft"].items()}))  # fmt: skip
     act = dict(groups["actuator"])
     preset = act.pop("preset", None)
+    if preset is None and scenario_actuator:
+        actuator = actuator_presets()[scenario_actuator]
     if preset is not None:
         presets = actuator_presets()
         if preset not in presets:

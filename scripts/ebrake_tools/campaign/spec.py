@@ -86,6 +86,8 @@ class Landing:
         (canonical name, value) pairs, sorted by name.
     graph : bool
         Also run through the ROS graph.
+    scenario_actuator : str or None
+        Actuator preset the scenario file names (used unless the parameters set one).
     """
 
     key: str
@@ -99,6 +101,7 @@ class Landing:
     variant: int
     params: tuple[tuple[str, Any], ...]
     graph: bool = False
+    scenario_actuator: str | None = None
 
     @property
     def param_dict(self) -> dict[str, Any]:
@@ -180,12 +183,12 @@ def _plain(value: Any, where: str) -> Any:
     raise _fail(where, f"must be a number, a bool or a string, got {value!r}")
 
 
-def _scenarios(items: Any, base: Path, where: str) -> list[tuple[str, str, str]]:
-    """(name, source, sha) of every scenario entry, groups expanded, in order, duplicates dropped."""
+def _scenarios(items: Any, base: Path, where: str) -> list[tuple[str, str, str, str | None]]:
+    """(name, source, sha, actuator preset) of every scenario entry, groups expanded, in order, duplicates dropped."""
     if not isinstance(items, list) or not items:
         raise _fail(where, f"must be a non-empty list of scenario names, groups or files, got {items!r}")
     groups = scenario_groups()
-    out: dict[str, tuple[str, str, str]] = {}
+    out: dict[str, tuple[str, str, str, str | None]] = {}
     for i, item in enumerate(items):
         if not isinstance(item, str) or not item:
             raise _fail(f"{where}[{i}]", f"must be a scenario name, group or file, got {item!r}")
@@ -198,7 +201,8 @@ def _scenarios(items: Any, base: Path, where: str) -> list[tuple[str, str, str]]
                 scenario = load_scenario(source)
             except (ValueError, FileNotFoundError) as exc:
                 raise _fail(f"{where}[{i}]", str(exc)) from None
-            out.setdefault(str(path), (scenario.name, source, file_sha256(path)))
+            preset = getattr(scenario, "actuator", None)
+            out.setdefault(str(path), (scenario.name, source, file_sha256(path), preset))
     return list(out.values())
 
 
@@ -334,14 +338,23 @@ def _variants(doc: Mapping[str, Any], where: str) -> list[dict[str, Any]]:
     return variants
 
 
+def _graph_capable(landing: Landing) -> bool:
+    """Whether the nodes' parameters can express the landing: the sim node's ``landing.*`` fields only, and no
+    actuator field on top of a preset, the spec's or the scenario's (the sim node would apply the preset alone)."""
+    names = [n for n, _ in landing.params]
+    if any(n.startswith("landing.") and n not in GRAPH_LANDING_FIELDS for n in names):
+        return False
+    fields = any(n.startswith("actuator.") and n != "actuator.preset" for n in names)
+    return not (fields and (landing.scenario_actuator or "actuator.preset" in names))
+
+
 def _graph_selection(doc: Any, landings: list[Landing]) -> set[str]:
     """Keys of the landings that also run through the graph."""
     if doc is None:
         return set()
     if not isinstance(doc, Mapping) or set(doc) - {"count", "keys"} or len(doc) != 1:
         raise _fail("graph", f"must be {{count: int >= 0}} or {{keys: [landing keys]}}, got {doc!r}")
-    eligible = [x for x in landings if all(not n.startswith("landing.") or n in GRAPH_LANDING_FIELDS
-                                           for n, _ in x.params)]  # fmt: skip
+    eligible = [x for x in landings if _graph_capable(x)]
     if "keys" in doc:
         keys = doc["keys"]
         if not isinstance(keys, list):
@@ -393,21 +406,22 @@ def parse_spec(doc: Any, base: Path, context: Mapping[str, Any], name: str = "sp
     policy_list = _policies(doc["policies"], "policies")
     seeds = _seeds(doc["seeds"], "seeds")
     variants = _variants(doc, "spec")
-    for v, values in enumerate(variants):
-        for label, policy, fixed in policy_list:
-            try:
-                resolve(values, policy, fixed)
-            except ValueError as exc:
-                raise SpecError(f"parameter set {v} ({values}), policy {label}: {exc}") from None
+    for preset in dict.fromkeys(s[3] for s in scenarios):
+        for v, values in enumerate(variants):
+            for label, policy, fixed in policy_list:
+                try:
+                    resolve(values, policy, fixed, preset)
+                except ValueError as exc:
+                    raise SpecError(f"parameter set {v} ({values}), policy {label}: {exc}") from None
     landings: list[Landing] = []
-    for scenario, source, sha in scenarios:
+    for scenario, source, sha, preset in scenarios:
         for v, values in enumerate(variants):
             for label, policy, fixed in policy_list:
                 for seed in seeds:
                     key = landing_key({"scenario_sha256": sha, "policy": policy, "fixed_setpoint": fixed,
                                        "seed": seed, "params": values, **context})  # fmt: skip
                     landings.append(Landing(key, scenario, source, sha, label, policy, fixed, seed, v,
-                                            tuple(values.items())))  # fmt: skip
+                                            tuple(values.items()), scenario_actuator=preset))  # fmt: skip
     keys = [x.key for x in landings]
     if len(set(keys)) != len(keys):
         raise SpecError("spec: two landings resolve to the same inputs (a scenario listed twice under two names?)")
