@@ -130,6 +130,21 @@ def test_parameters_by_name_reach_the_configs():
     assert resolve({}, "oracle").landing == LandingConfig()
 
 
+def test_actuator_presets_come_from_the_registry_and_the_scenario(tmp_path):
+    from ebrake_sim.actuator_presets import ACTUATOR_PRESETS
+
+    for name, preset in ACTUATOR_PRESETS.items():
+        assert resolve({"actuator": name}, "oracle").landing.actuator == preset.params
+    runway = tmp_path / "fast.yaml"
+    runway.write_text(yaml.safe_dump({"name": "F", "actuator": "fast", "segments": [{"start": 0.0, "surface": "dry"}]}))
+    campaign = _parse(_spec(scenarios=[str(runway)], grid={"actuator.rate_limit": [50000.0]}), base=tmp_path)
+    landing = campaign.landings[0]
+    assert landing.scenario_actuator == "fast"
+    resolved = resolve(landing.param_dict, "oracle", None, landing.scenario_actuator)
+    fast = ACTUATOR_PRESETS["fast"].params
+    assert resolved.landing.actuator == type(fast)(fast.time_constant, 50000.0, fast.max_torque)
+
+
 def test_a_row_is_the_landing_run_alone(tmp_path):
     """The task's row equals a direct run of the closed loop with the same inputs (same process)."""
     campaign = _parse(_spec(constants={"touchdown_speed": 20.0, "mass": 4500.0}, policies=["mlp"], seeds=[4]))

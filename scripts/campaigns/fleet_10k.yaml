@@ -1,10 +1,10 @@
 # 10,000 landings: every shipped runway x 25 drawn aircraft / actuator / sensor sets x 5 policies x 5 seeds.
 #   python scripts/campaign_dask.py scripts/campaigns/fleet_10k.yaml
 # The draws span the fleet's landing masses (P180: 4,965 kg maximum landing weight), touchdown speeds
-# around V_REF, the brake actuator's lag (20 ms as shipped down to 5 ms) and sensor noise from half to
+# around V_REF, the brake actuator presets (ebrake_sim.actuator_presets) and sensor noise from half to
 # twice the shipped standard deviations (docs/campaign.md).
 name: fleet_10k
-description: shipped runways x drawn mass, touchdown speed, actuator lag and sensor noise x policies x seeds
+description: shipped runways x drawn mass, touchdown speed, actuator preset and sensor noise x policies x seeds
 scenarios: [shipped]
 policies: [mlp, oracle, uncertainty_aware, {fixed: [0.08, 0.12]}]
 seeds: {start: 0, count: 5}
@@ -14,5 +14,5 @@ draws:
   parameters:
     mass: {uniform: [3800.0, 4965.0]}
     touchdown_speed: {uniform: [40.0, 55.0]}
-    actuator.time_constant: {choice: [0.005, 0.01, 0.02]}
+    actuator: {choice: [slow, medium, fast]}
     sensor_noise_scale: {choice: [0.5, 1.0, 2.0]}

@@ -91,7 +91,9 @@ def start_client(scheduler: str | None, workers: int, dashboard: str = ":8787"):
     else:
         client = Client(scheduler, timeout="10s")
     try:
-        client.submit(_preflight, pure=False).result(timeout=PREFLIGHT_TIMEOUT_S)
+        # On every worker: its imports (torch among them) are done before the first landing is timed.
+        client.wait_for_workers(1, timeout=PREFLIGHT_TIMEOUT_S)
+        client.run(_preflight, wait=True, on_error="raise")
     except Exception as exc:
         client.close()
         if cluster is not None:
