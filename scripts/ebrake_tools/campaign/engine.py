@@ -181,7 +181,9 @@ def run_pending(
     from distributed import as_completed
     from tqdm import tqdm
 
-    assert all(runner in RUNNERS for _, runner in todo)
+    unknown = sorted({runner for _, runner in todo} - set(RUNNERS))
+    if unknown:
+        raise ValueError(f"todo: runners must be in {RUNNERS}, got {unknown}")
     stats = RunStats(submitted=len(todo))
     start = time.perf_counter()
     keys = [f"{runner}-{landing.key}" for landing, runner in todo]
