@@ -78,7 +78,9 @@ def test_groups_and_user_files(tmp_path):
     campaign = _parse(_spec(scenarios=["table_i", "runways/icy.yaml"]), base=tmp_path)
     assert [x.scenario for x in campaign.landings] == [*TABLE_I, "Icy"]
     assert campaign.landings[-1].scenario_source == str(runway)
-    assert set(scenario_groups()["shipped"]) >= set(TABLE_I)
+    groups = scenario_groups()
+    assert set(groups["shipped"]) >= set(TABLE_I)
+    assert _parse(_spec(scenarios=["off_family"])).landings[0].scenario_source in groups["off_family"]
 
 
 @pytest.mark.parametrize(

@@ -1,11 +1,11 @@
-# 10,000 landings: every shipped runway x 25 drawn aircraft / actuator / sensor sets x 5 policies x 5 seeds.
+# 10,000 landings: the 15 Table I runways and the split-mu one x 25 drawn aircraft / actuator / sensor sets x 5 policies x 5 seeds.
 #   python scripts/campaign_dask.py scripts/campaigns/fleet_10k.yaml
 # The draws span the fleet's landing masses (P180: 4,965 kg maximum landing weight), touchdown speeds
 # around V_REF, the brake actuator presets (ebrake_sim.actuator_presets) and sensor noise from half to
 # twice the shipped standard deviations (docs/campaign.md).
 name: fleet_10k
-description: shipped runways x drawn mass, touchdown speed, actuator preset and sensor noise x policies x seeds
-scenarios: [shipped]
+description: Table I and split-mu runways x drawn mass, touchdown speed, actuator preset and sensor noise x policies x seeds
+scenarios: [table_i, split_mu_dry_wet]
 policies: [mlp, oracle, uncertainty_aware, {fixed: [0.08, 0.12]}]
 seeds: {start: 0, count: 5}
 draws:

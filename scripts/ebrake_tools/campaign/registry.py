@@ -4,8 +4,8 @@ Policies come from ``ebrake_controller.setpoint.POLICIES``; actuator presets fro
 ``ebrake_sim.actuator_presets.ACTUATOR_PRESETS`` when that module exists (none otherwise);
 scenario groups are ``table_i`` (Table I of the paper, in its order), ``shipped`` (every
 shipped scenario file), every sub-folder of the shipped scenario folder (a group named after
-it, e.g. ``off_family``) and any group a ``SCENARIO_GROUPS`` mapping of ``ebrake_sim.runway``
-defines.
+it), ``off_family`` (``ebrake_sim.runway.OFF_FAMILY``, the runways outside the estimator's training
+family) and any group a ``SCENARIO_GROUPS`` mapping of ``ebrake_sim.runway`` defines.
 """
 
 from __future__ import annotations
@@ -44,6 +44,8 @@ def scenario_groups() -> dict[str, tuple[str, ...]]:
         files = tuple(str(f) for f in sorted(folder.glob("*" + runway.SCENARIO_SUFFIX)))
         if files:
             groups[folder.name] = files
+    if getattr(runway, "OFF_FAMILY", None):
+        groups["off_family"] = tuple(runway.OFF_FAMILY)
     for name, members in getattr(runway, "SCENARIO_GROUPS", {}).items():
         groups[name] = tuple(str(m) for m in members)
     return groups
