@@ -31,7 +31,7 @@ for _path in [ROOT / "src" / p for p in ("ebrake_sim", "ebrake_estimator", "ebra
 
 
 def _scaling(args: argparse.Namespace) -> int:
-    from ebrake_estimator.artifact import DEFAULT_ARTIFACT
+    from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR as DEFAULT_ARTIFACT
     from ebrake_tools.campaign.engine import pending, run_pending, start_client
     from ebrake_tools.campaign.spec import default_context, parse_spec
     from ebrake_tools.campaign.store import ResultStore

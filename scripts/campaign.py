@@ -10,7 +10,7 @@ Policies: ``mlp`` (the paper), ``oracle`` (true lambda*, evaluation only),
 ``uncertainty_aware``, and ``fixed`` at each ``--fixed`` set point (to find the best
 fixed one). Every run of one scenario and seed shares the sensor-noise and
 MC-dropout seed, so policies differ only by what they decide. Without the trained
-model (``src/ebrake_estimator/models/slip_mlp.pt`` or ``--model``) the estimate
+model (``src/ebrake_estimator/models/slip_estimator.npz``, the nodes' default, or ``--model``) the estimate
 policies are skipped and the summary says so.
 
 ``--actuator slow medium fast`` repeats the campaign for each brake actuator preset
@@ -49,7 +49,8 @@ from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK  # noqa: E40
 from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
 from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND, POLICIES  # noqa: E402
-from ebrake_estimator.artifact import DEFAULT_ARTIFACT, ArtifactError  # noqa: E402
+from ebrake_estimator.artifact_error import ArtifactError  # noqa: E402
+from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor, make_predictor  # noqa: E402
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
 from ebrake_sim.aircraft import load_aircraft  # noqa: E402
@@ -285,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "campaign", help="output folder")
-    parser.add_argument("--model", type=Path, default=DEFAULT_ARTIFACT, help="trained model artifact")
+    parser.add_argument("--model", type=Path, default=DEFAULT_ESTIMATOR, help="estimator artifact (.npz or .pt)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="sensor-noise and MC-dropout seeds")
     parser.add_argument("--fixed", type=float, nargs="+", default=[0.06, 0.08, 0.10, 0.12, 0.14, 0.17],
                         help="set points of the fixed policy")  # fmt: skip

@@ -30,9 +30,9 @@ for _path in [ROOT / "src" / p for p in ("ebrake_sim", "ebrake_estimator", "ebra
     if str(_path) not in sys.path:
         sys.path.insert(0, str(_path))
 
-DEFAULT_MODEL = ROOT / "src" / "ebrake_estimator" / "models" / "slip_mlp.pt"
-"""The committed artifact (ebrake_estimator.artifact.DEFAULT_ARTIFACT, named here so that a wrong argument
-is reported before torch is imported)."""
+DEFAULT_MODEL = ROOT / "src" / "ebrake_estimator" / "models" / "slip_estimator.npz"
+"""The estimator the nodes run (ebrake_estimator.estimator_artifact.DEFAULT_ESTIMATOR, named here so that a wrong
+argument is reported before numpy is imported)."""
 
 
 def code_commit() -> str:
