@@ -34,3 +34,13 @@ def test_reach_is_slack_plus_what_the_plant_can_pass_since_the_newest_step():
 def test_bad_settings_are_refused(rate, slack):
     with pytest.raises(ValueError, match="StepReach"):
         StepReach(rate, slack)
+
+
+def test_a_node_started_mid_roll_takes_the_first_step_it_sees():
+    # Nothing bounds the roll before the first accepted step; after it, the bound holds again.
+    clock = FakeClock()
+    reach = StepReach(steps_per_s=1000.0, slack=1, clock=clock)
+    assert reach.problem(5000) is None
+    reach.accepted(5000)
+    assert reach.problem(5001) is None
+    assert "in the future" in reach.problem(5002)

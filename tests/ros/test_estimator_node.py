@@ -79,11 +79,9 @@ def test_node_estimates_equal_the_core_and_reject_bad_pairs(ros_env, test_node, 
     pipeline.reset(SEED)
     want = []
     for step, t, v, rates, torques in rows:
-        # The time the node reads from the stamp (sec + 1e-9 nanosec), which can differ from t in the last bit:
-        # the MLP's float32 input hides that, RLS's float64 fit does not.
-        sec, nsec = int(t), int(round((t - int(t)) * 1e9)) % 1_000_000_000
-        stamped = sec + 1e-9 * nsec
-        want += pipeline.update(Measurement(step, stamped, math.nan if step == corrupt else v, rates, torques))
+        # The node takes a step's time from its step (the plant's k dt), not from the stamp's sec + 1e-9 nanosec,
+        # which can differ in the last bit: the MLP's float32 input would hide that, RLS's float64 fit does not.
+        want += pipeline.update(Measurement(step, t, math.nan if step == corrupt else v, rates, torques))
     for msg, est in zip(sorted(got, key=lambda m: (m.step, m.wheel)), want, strict=True):
         assert (msg.step, msg.wheel, msg.status) == (est.step, est.wheel, est.status)
         if est.status in USABLE_STATUSES:

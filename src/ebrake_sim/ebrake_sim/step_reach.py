@@ -50,7 +50,14 @@ class StepReach:
         return self.step + self.slack + int((self._clock() - self._since) * self.steps_per_s)
 
     def problem(self, step: int) -> str | None:
-        """Why ``step`` cannot be where the plant is now, or None."""
+        """Why ``step`` cannot be where the plant is now, or None (always None before a step was accepted).
+
+        Before the first accepted step nothing tells how far the roll has gone: a node started or
+        restarted mid-roll must take the first step it sees, or it would stay blind for as long as
+        the roll had run. A forged first message therefore wins the start-up race (docs/faults.md).
+        """
+        if self.step < 0:
+            return None
         limit = self.limit()
         if step <= limit:
             return None
