@@ -233,10 +233,14 @@ def test_forged_clock_and_huge_frame_id_neither_kill_the_nodes_nor_become_a_step
     assert int(ctl.get("rejected /clock clock (ros time)", 0)) >= 1, ctl  # rclpy's handler, guarded
     assert int(ctl.get("rejected /clock clock", 0)) >= 1, ctl  # the controller's own step announcements
     assert int(est.get("rejected /clock clock (ros time)", 0)) >= 1, est
-    for log in (estimator.log_tail(), controller.log_tail()):
+    refused = "header.frame_id = '<100000 characters>'"
+    for process in (estimator, controller):
+        # The estimator takes its inputs on its own schedule: the refusal may be logged after the controller's answer.
+        _spin_until(node, lambda p=process: refused in p.log_tail(), 10.0)
+        log = process.log_tail()
         # Each /clock reader keeps the newest message only: under load a later one may replace an earlier one.
         assert "negative time" in log or "beyond the longest roll" in log, log
-        assert "header.frame_id = '<100000 characters>'" in log, log
+        assert refused in log, log
 
 
 # -- 12. after a stall with one topic far ahead, the estimator feeds each step once, ticks in order --------
