@@ -45,7 +45,14 @@ def _run(tmp_path_factory, name: str) -> ScenarioResult:
 
 @pytest.fixture(scope="module")
 def restart(tmp_path_factory) -> ScenarioResult:
-    return _run(tmp_path_factory, "estimator_restart")
+    result = _run(tmp_path_factory, "estimator_restart")
+    last = result.figures["last_tick_before_kill"]
+    if last is not None and last < round(faults.KILL_AT / result.data.dt) - 20:
+        # The bag lacks ticks the estimator sent well before it was killed (a recorder start-up loss, issue 11
+        # items 19-20, not yet fixed), so the run cannot show the fault: one more run, and the figures say so.
+        result = _run(tmp_path_factory, "estimator_restart")
+        result.figures["rerun_after_incomplete_bag"] = last
+    return result
 
 
 @pytest.fixture(scope="module")
