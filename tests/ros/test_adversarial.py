@@ -31,6 +31,8 @@ from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
 from ebrake_tools.processes import start_node
 
 SIM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+BURST_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+"""For a burst of publishes: a keep-last writer drops the oldest unacknowledged samples past its depth."""
 
 # -- 15. startup parameter errors: one line naming the parameter and its range, exit status 2 -------------
 
@@ -251,8 +253,8 @@ def test_estimator_feeds_each_step_once_after_one_topic_ran_ahead(ros_env, test_
     launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator", params={"samples": 10})
     estimates: list[FrictionEstimate] = []
     node.create_subscription(FrictionEstimate, "/friction_estimate", estimates.append, ESTIMATE_QOS)
-    speed = node.create_publisher(GroundSpeed, "/ground_speed", SIM_QOS)
-    wheels = node.create_publisher(WheelStates, "/wheel_states", SIM_QOS)
+    speed = node.create_publisher(GroundSpeed, "/ground_speed", BURST_QOS)  # 121 at once: a depth of 100 lost 0-20
+    wheels = node.create_publisher(WheelStates, "/wheel_states", BURST_QOS)
     wait_for_subscribers(node, "/wheel_states", 1, timeout=180.0)
     wait_for_publishers(node, "/friction_estimate", 1, timeout=180.0)
     steps = range(121)
