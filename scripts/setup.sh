@@ -33,13 +33,14 @@ if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" !=
   echo "$src_hash" > "$STAMPS/build"
 fi
 
-# The estimator's MC-dropout kernel (C, loaded with ctypes), next to its module; rebuilt when its
-# source is newer than the library or the library is missing.
+# The estimator's kernels (C, loaded with ctypes: the MC-dropout passes and the out-of-distribution
+# terms), one library next to their modules; rebuilt when a source is newer than it or it is missing.
 kernel="$ROOT/src/ebrake_estimator/ebrake_estimator"
-if [[ ! -f "$kernel/_mc_kernel.so" || "$kernel/mc_kernel.c" -nt "$kernel/_mc_kernel.so" ]]; then
+if [[ ! -f "$kernel/_mc_kernel.so" || "$kernel/mc_kernel.c" -nt "$kernel/_mc_kernel.so" \
+      || "$kernel/ood_kernel.c" -nt "$kernel/_mc_kernel.so" ]]; then
   echo "[setup] compiling the MC-dropout kernel" >&2
   if ! "${CC:-cc}" -O3 -march=native -std=gnu11 -Wall -Wextra -Werror -fPIC -shared \
-      -o "$kernel/_mc_kernel.so" "$kernel/mc_kernel.c" -lm 2>"$STAMPS/kernel.log"; then
+      -o "$kernel/_mc_kernel.so" "$kernel/mc_kernel.c" "$kernel/ood_kernel.c" -lm 2>"$STAMPS/kernel.log"; then
     echo "[setup] compiling the MC-dropout kernel failed (needs a C compiler); see $STAMPS/kernel.log" >&2
     cat "$STAMPS/kernel.log" >&2
     exit 1

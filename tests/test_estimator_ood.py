@@ -79,3 +79,53 @@ def test_spread_term_is_the_member_disagreement_over_its_band_scale() -> None:
     ood = OodModel((0.0, 1.0), (0.0, 0.0), (2.0, 2.0), 0.03, 0.45, 0.05, (0.1,), (0.01, 0.002))
     means = np.array([[0.10, 0.12], [0.10, 0.104]])
     np.testing.assert_allclose(ood.spread_score(means, np.array([0.05, 0.2])), [0.01 / 0.01, 0.002 / 0.002])
+
+
+# -- the compiled terms against the numpy formulas of the module docstring ---------------------------------
+
+
+def _reference_terms(ood: OodModel, windows: np.ndarray) -> np.ndarray:
+    grid, low, high = (np.asarray(a) for a in (ood.slip_grid, ood.mu_low, ood.mu_high))
+    slip, mu = windows[:, 0::2], windows[:, 1::2]
+    inside = np.clip(slip, grid[0], grid[-1])
+    lo, hi = np.interp(inside, grid, low), np.interp(inside, grid, high)
+    mu_excess = np.maximum(np.maximum(lo - mu, mu - hi), 0.0) / ood.mu_tolerance
+    slip_excess = np.maximum(slip - ood.slip_high, 0.0) / ood.slip_tolerance
+    envelope_term = np.median(np.maximum(mu_excess, slip_excess), axis=1)
+    lam, y = slip[:, None, :], mu[:, None, :]
+    f, g = 1.0 - np.exp(-np.asarray(ood.fit_b2)[None, :, None] * lam), -lam
+    ff, fg, gg = (f * f).sum(2), (f * g).sum(2), (g * g).sum(2)
+    fy, gy, yy = (f * y).sum(2), (g * y).sum(2), (y * y).sum(2)
+    det = ff * gg - fg * fg
+    b1, b3 = (gg * fy - fg * gy) / det, (ff * gy - fg * fy) / det
+    misfit = np.sqrt(np.maximum(yy - b1 * fy - b3 * gy, 0.0).min(axis=1) / slip.shape[1]) / ood.fit_scale
+    b = np.asarray(ood.library)
+    model = b[None, :, 0, None] * (1.0 - np.exp(-b[None, :, 1, None] * lam)) - b[None, :, 2, None] * lam
+    family = np.sqrt(((y - model) ** 2).mean(axis=2).min(axis=1)) / ood.library_scale
+    return np.stack([envelope_term, misfit, family], axis=1)
+
+
+@pytest.mark.parametrize("pairs", [15, 4])
+def test_compiled_terms_equal_the_numpy_formulas(pairs: int) -> None:
+    rng = np.random.default_rng(7)
+    grid = np.linspace(0.0, 0.5, 26)
+    library = tuple((1.0 + 0.2 * k, 20.0 + 5 * k, 0.3) for k in range(40))
+    ood = OodModel(grid, 0.3 * (1 - np.exp(-20 * grid)), 1.1 * (1 - np.exp(-30 * grid)), 0.03, 0.45, 0.05,
+                   fit_b2=tuple(np.geomspace(5.0, 300.0, 16)), fit_scale=0.004, library=library,
+                   library_scale=0.01)  # fmt: skip
+    slip = rng.uniform(-0.05, 0.7, (200, pairs))  # below and beyond the grid, beyond slip_high
+    windows = np.empty((200, 2 * pairs))
+    windows[:, 0::2], windows[:, 1::2] = slip, rng.uniform(-0.1, 1.3, (200, pairs))
+    windows[0, 0:6:2] = grid[3], grid[0], grid[-1]  # on knots, where the interpolation takes the knot's value
+    # Not bits: the C code may contract to FMA and its exp is libm's, numpy's its own.
+    np.testing.assert_allclose(ood.terms(windows), _reference_terms(ood, windows), rtol=1e-9, atol=1e-12)
+
+
+def test_compiled_terms_refuse_non_finite_or_misshapen_windows() -> None:
+    ood = OodModel((0.0, 1.0), (0.0, 0.0), (2.0, 2.0), 0.03, 0.45, 0.05)
+    with pytest.raises(ValueError, match="finite"):
+        ood.terms(np.array([[0.1, np.nan, 0.2, 0.3]]))
+    with pytest.raises(ValueError, match=r"\(B, 2 n\)"):
+        ood.terms(np.zeros((2, 3)))
+    no_fit_no_library = ood.terms(np.array([[0.1, 0.5, 0.2, 0.6]]))[:, 1:]
+    np.testing.assert_array_equal(no_fit_no_library, [[0.0, 0.0]])

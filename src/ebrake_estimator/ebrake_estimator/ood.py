@@ -20,16 +20,37 @@ Three terms, each scaled so that 1 is the flag threshold, and the largest one is
   validation windows of the same window-slip band reach at the ``quantile`` fitted there. Members
   trained from different seeds agree where the data pinned them down and disagree elsewhere, an
   epistemic signal that a single network's MC dropout does not give.
+
+The first three terms are compiled (``ood_kernel.c``, in the MC-dropout kernel's library): in numpy
+they were about 15 calls per window, 70 % of the estimator's time per estimate.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ebrake_estimator.calibration import band_scale, checked_bands
+from ebrake_estimator.mc_kernel import LIBRARY
+
+
+def _load() -> ctypes.CDLL:
+    # The terms are compiled into the MC-dropout kernel's library (ood_kernel.c beside mc_kernel.c).
+    lib = ctypes.PyDLL(str(LIBRARY))
+    p, i, d = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
+    lib.ebrake_ood_max_pairs.argtypes = []
+    lib.ebrake_ood_max_pairs.restype = i
+    lib.ebrake_ood_terms.argtypes = [p, i, i, p, p, p, i, d, d, d, p, i, d, p, i, d, p]
+    lib.ebrake_ood_terms.restype = ctypes.c_int
+    return lib
+
+
+_LIB = _load()
+MAX_PAIRS = int(_LIB.ebrake_ood_max_pairs())
+"""Most pairs per window the compiled terms take (their median's scratch)."""
 
 
 @dataclass(frozen=True)
@@ -106,46 +127,47 @@ class OodModel:
         for name, value in (("slip_grid", grid), ("mu_low", low), ("mu_high", high), ("spread_edges", edges),
                             ("spread_scales", scales)):  # fmt: skip
             object.__setattr__(self, name, value)
-        object.__setattr__(self, "_arrays", (np.asarray(grid), np.asarray(low), np.asarray(high)))
+        # Contiguous float64 copies that the C terms read (kept referenced: C holds only their addresses).
+        arrays = (np.asarray(grid), np.asarray(low), np.asarray(high), np.asarray(fit_b2, dtype=np.float64),
+                  np.ascontiguousarray(library, dtype=np.float64))  # fmt: skip
+        object.__setattr__(self, "_arrays", arrays)
+
+    def terms(self, windows: np.ndarray) -> np.ndarray:
+        """Envelope, misfit and family-misfit terms of raw interleaved windows (B, 2 n), dimensionless (B, 3).
+
+        Raises
+        ------
+        ValueError
+            For windows of another shape, with more than ``MAX_PAIRS`` pairs, or with a NaN or infinite value.
+        """
+        x = np.ascontiguousarray(windows, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] % 2 or not 2 <= x.shape[1] <= 2 * MAX_PAIRS:
+            raise ValueError(f"windows must be (B, 2 n) with 1 <= n <= {MAX_PAIRS}, got shape {x.shape}")
+        if not np.isfinite(x).all():
+            raise ValueError("windows must be finite, got a NaN or infinite value")
+        out = np.empty((x.shape[0], 3))
+        grid, low, high, fit_b2, library = self._arrays  # type: ignore[attr-defined]
+        _LIB.ebrake_ood_terms(
+            x.ctypes.data, x.shape[0], x.shape[1] // 2,
+            grid.ctypes.data, low.ctypes.data, high.ctypes.data, grid.size,
+            self.mu_tolerance, self.slip_high, self.slip_tolerance,
+            fit_b2.ctypes.data, fit_b2.size, self.fit_scale,
+            library.ctypes.data, library.shape[0], self.library_scale,
+            out.ctypes.data,
+        )  # fmt: skip
+        return out
 
     def envelope_score(self, windows: np.ndarray) -> np.ndarray:
         """Envelope term of raw interleaved windows (B, 2 n), dimensionless (B,)."""
-        grid, low, high = self._arrays  # type: ignore[attr-defined]
-        x = np.asarray(windows, dtype=np.float64)
-        slip, mu = x[:, 0::2], x[:, 1::2]
-        inside = np.clip(slip, grid[0], grid[-1])
-        lo, hi = np.interp(inside, grid, low), np.interp(inside, grid, high)
-        mu_excess = np.maximum(np.maximum(lo - mu, mu - hi), 0.0) / self.mu_tolerance
-        slip_excess = np.maximum(slip - self.slip_high, 0.0) / self.slip_tolerance
-        return np.median(np.maximum(mu_excess, slip_excess), axis=1)
+        return self.terms(windows)[:, 0]
 
     def misfit_score(self, windows: np.ndarray) -> np.ndarray:
         """Misfit term of raw interleaved windows (B, 2 n): best Burckhardt RMS residual over ``fit_scale`` (B,)."""
-        x = np.asarray(windows, dtype=np.float64)
-        if not self.fit_b2:
-            return np.zeros(x.shape[0])
-        lam, mu = x[:, None, 0::2], x[:, None, 1::2]
-        b2 = np.asarray(self.fit_b2)[None, :, None]
-        # mu ~ b1 f + b3 g with f = 1 - exp(-b2 lambda), g = -lambda: 2 x 2 normal equations per window and b2.
-        f, g = 1.0 - np.exp(-b2 * lam), -lam
-        ff, fg, gg = (f * f).sum(2), (f * g).sum(2), (g * g).sum(2)
-        fy, gy, yy = (f * mu).sum(2), (g * mu).sum(2), (mu * mu).sum(2)
-        det = ff * gg - fg * fg
-        safe = np.where(np.abs(det) > 1e-300, det, np.inf)
-        b1, b3 = (gg * fy - fg * gy) / safe, (ff * gy - fg * fy) / safe
-        best = np.maximum(yy - b1 * fy - b3 * gy, 0.0).min(axis=1)
-        return np.sqrt(best / lam.shape[2]) / self.fit_scale
+        return self.terms(windows)[:, 1]
 
     def library_score(self, windows: np.ndarray) -> np.ndarray:
         """Family-misfit term of raw interleaved windows (B, 2 n): RMS residual to the nearest library curve (B,)."""
-        x = np.asarray(windows, dtype=np.float64)
-        if not self.library:
-            return np.zeros(x.shape[0])
-        b = np.asarray(self.library)
-        lam, mu = x[:, None, 0::2], x[:, None, 1::2]
-        b1, b2, b3 = (b[None, :, i, None] for i in range(3))
-        residual = mu - (b1 * (1.0 - np.exp(-b2 * lam)) - b3 * lam)
-        return np.sqrt((residual**2).mean(axis=2).min(axis=1)) / self.library_scale
+        return self.terms(windows)[:, 2]
 
     def spread_score(self, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         """Disagreement term for member means (B, K) and window slips (B,), dimensionless (B,); 0 without it."""
@@ -157,13 +179,7 @@ class OodModel:
 
     def score(self, windows: np.ndarray, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         """Out-of-distribution score (B,): the largest of the terms; >= 1 means flagged."""
-        terms = (
-            self.envelope_score(windows),
-            self.misfit_score(windows),
-            self.library_score(windows),
-            self.spread_score(member_means, window_slip),
-        )
-        return np.maximum.reduce(terms)
+        return np.maximum(self.terms(windows).max(axis=1), self.spread_score(member_means, window_slip))
 
 
 def envelope(
