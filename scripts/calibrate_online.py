@@ -65,6 +65,8 @@ IN_FAMILY_ROADS = ("Wet",)
 OFF_FAMILY_ROADS = ("concrete_dry", "cobblestone_wet", "mf_dry", "kiencke_wet")
 """Single-surface runways of surfaces the estimator was not trained on (ebrake_sim.runway surfaces)."""
 OPEN_LOOP_MAX_TIME = 120.0
+MIN_BAND_WINDOWS = 200
+"""Fewest calibration windows per slip band (the 0.95 quantile needs 19; 200 keeps its error near 1.5 %)."""
 
 
 class RecordingPredictor(EnsemblePredictor):
@@ -162,6 +164,23 @@ def roll_windows(
     return out
 
 
+def populated_edges(slip: np.ndarray, edges: tuple[float, ...], minimum: int) -> tuple[float, ...]:
+    """``edges`` less those whose removal merges a band of fewer than ``minimum`` windows into its neighbour.
+
+    Online the estimator forms no window above slip 0.3 (a wheel that deep in slip locks, and its
+    pairs go stale) and few below 0.01, so the offline bands need merging at the ends.
+    """
+    kept = list(edges)
+    while kept:
+        counts = np.bincount(np.searchsorted(kept, slip, side="right"), minlength=len(kept) + 1)
+        sparse = int(np.argmin(counts))
+        if counts[sparse] >= minimum:
+            break
+        # Merge with the neighbour: the edge below it, or above it for the lowest band.
+        del kept[sparse - 1 if sparse > 0 else 0]
+    return tuple(kept)
+
+
 def _scores(calibration: Calibration, w: dict[str, np.ndarray]) -> dict[str, object]:
     sigma = calibration.std(w["mc_variance"], w["slip"])
     out: dict[str, object] = {}
@@ -254,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
                 fit.extend(roll_windows(artifact, road, seed, loop))
     w = fit.arrays()
     ml = fit_max_likelihood(w["mean"], w["mc_variance"], w["truth"])
-    online = conformal_bands(ml, w["mean"], w["mc_variance"], w["truth"], w["slip"], SLIP_BAND_EDGES)
+    edges = populated_edges(w["slip"], SLIP_BAND_EDGES, MIN_BAND_WINDOWS)
+    online = conformal_bands(ml, w["mean"], w["mc_variance"], w["truth"], w["slip"], edges)
     online = replace(online, method=f"{online.method}+online")
     print(f"fitted on {w['mean'].size} windows in {time.monotonic() - started:.0f} s: {online}", flush=True)
     evaluation = {}

@@ -31,3 +31,13 @@ def test_open_loop_windows_are_the_pipelines_formed_estimates_with_the_surfaces_
     np.testing.assert_allclose(artifact.calibration.std(got["mc_variance"], got["slip"]), sigma, rtol=1e-12)
     np.testing.assert_allclose(got["truth"], ROADS["wet"].optimal_slip, rtol=1e-12)
     assert (got["mc_variance"] > 0).all() and ((got["slip"] > 0) & (got["slip"] < 1)).all()
+
+
+def test_sparse_slip_bands_merge_into_their_neighbours() -> None:
+    from calibrate_online import populated_edges
+
+    slip = np.concatenate([np.full(5, 0.005), np.full(50, 0.03), np.full(50, 0.1), np.full(3, 0.5)])
+    # Bands of (0.01, 0.02, 0.08, 0.3): 5, 0, 50, 50, 3 windows; with 20 needed the ends and the empty one merge.
+    assert populated_edges(slip, (0.01, 0.02, 0.08, 0.3), 20) == (0.08,)
+    assert populated_edges(slip, (0.01, 0.02, 0.08, 0.3), 1) == (0.02, 0.08, 0.3)  # [0.01, 0.02) joins [0, 0.01)
+    assert populated_edges(slip, (0.08,), 200) == ()
