@@ -66,6 +66,8 @@ ESTIMATE_QOS = QoSProfile(
 """The estimator's latched profile."""
 LISTENERS = 3
 """Subscribers of /wheel_states and /ground_speed the simulator waits for: estimator, recorder, this script."""
+COMMAND_READERS = 2
+"""Readers of /brake_command: the simulator and the recorder."""
 CHECK_PERIOD_S = 0.2
 """Wall seconds between two checks that every child process is still alive."""
 READ_TOPICS = ("/ground_speed", "/wheel_states", "/ground_truth", "/friction_estimate", "/brake_command", "/sim_status")
@@ -221,6 +223,11 @@ class OpenLoopBrake(Node):
         wheels = self._pending
         if wheels is None or min(self._newest_tick) < wheels.step - wheels.step % self._decimation:
             return
+        # The simulator waits for the answer, so holding it until the recorder's reader has matched this
+        # writer costs nothing, and a volatile command sent before would never reach the bag (a run lost
+        # steps 0-2). The graph's discovery count, which the start-up waits on, comes before the match.
+        if self._pub.get_subscription_count() < COMMAND_READERS:
+            return
         self._pending = None
         msg = self._msg
         msg.header.stamp = wheels.header.stamp
@@ -229,6 +236,10 @@ class OpenLoopBrake(Node):
         msg.torque[0] = msg.torque[1] = torque
         self._pub.publish(msg)
         self.answered += 1
+
+    def answer_if_matched(self) -> None:
+        """Answer a step held back until every /brake_command reader matched (no callback comes for that)."""
+        self._answer_if_ready()
 
     def start_commanding(self) -> None:
         """Create /brake_command; call once /wheel_states is matched, since the simulator starts on this publisher."""
@@ -325,7 +336,7 @@ def _run(
     connected("/wheel_states", 1, LISTENERS)
     node.start_commanding()
     connected("/friction_estimate", 1, 2)  # the recorder and the brake
-    connected("/brake_command", 1, 2)  # the simulator and the recorder
+    connected("/brake_command", 1, COMMAND_READERS)
 
     start = time.monotonic()
     next_check = start
@@ -338,6 +349,7 @@ def _run(
             _check_alive(group)
             next_check = now + CHECK_PERIOD_S
         node.waiter.spin_once(0.05)
+        node.answer_if_matched()
     end_wall = time.monotonic()
     if sim.returncode != 0:
         raise NodeFailedError("sim", f"exited with status {sim.returncode}", sim.log_tail())
