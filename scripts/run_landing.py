@@ -199,7 +199,7 @@ def _run(args: argparse.Namespace) -> int:
         "rejected_commands": int(status.rejected_commands) if status else None,
         "deadline_misses": int(status.deadline_misses) if status else None,
         "total_wall_time_s": round(time.monotonic() - started, 1),
-        "missing_from_bag": ", ".join(f"{t} {n}" for t, n in run.missing.items()) or "none",
+        "missing_from_bag": "; ".join(str(loss) for loss in run.missing.values()) or "none",
         # System-wide monotonic clock: a caller that noted it when starting this command gets the start-up time.
         "first_step_monotonic_s": run.first_step_at,
     }
@@ -211,13 +211,21 @@ def _run(args: argparse.Namespace) -> int:
     from ebrake_tools.report import strict_json, write_report
 
     stop_speed = float(config.sim_params.get("stop_speed", LandingConfig().stop_speed))
-    result = result_from_bag(run.bag, args.policy, args.scenario, args.seed, actuator, stop_speed)
-    metrics = write_report(result, out, info)
+    missing = [str(loss) for loss in run.missing.values()]
+    try:
+        result = result_from_bag(run.bag, args.policy, args.scenario, args.seed, actuator, stop_speed)
+    except ValueError as exc:
+        if not missing:
+            raise
+        # A loss the report cannot be built around (one per-step topic lacks steps another holds): said, not hidden.
+        print(f"run_landing: no report: the bag misses {'; '.join(missing)} ({exc})", file=sys.stderr)
+        return 1
+    metrics = write_report(result, out, info, missing=missing)
     print(json.dumps({"scenario": args.scenario, "policy": args.policy, "actuator": actuator,
                       **strict_json(metrics.as_dict()), **info}, indent=2))  # fmt: skip
     print(f"report: {out / 'report.md'}")
-    if run.missing:
-        print(f"run_landing: the bag misses messages the simulator published: {run.missing}", file=sys.stderr)
+    if missing:
+        print("run_landing: the bag does not hold the whole roll (report.md says what it lacks)", file=sys.stderr)
     return 0
 
 

@@ -55,6 +55,9 @@ def sim_status(k: int):
         rejected_commands=3 * k,
         deadline_misses=4 * k,
         reason="x" * (k % 4),
+        topics=["/a"] * (k % 2),
+        published=np.full(k % 2, k, dtype=np.uint64),
+        every=np.full(k % 2, 1, dtype=np.uint64),
     )
 
 

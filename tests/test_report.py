@@ -21,9 +21,13 @@ def _refuse(token: str) -> float:
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory) -> Path:
+def result():
+    return run_closed_loop("DW", load_controller_config(policy="fixed", fixed_setpoint=0.12), actuator="slow")
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory, result) -> Path:
     out = tmp_path_factory.mktemp("report")
-    result = run_closed_loop("DW", load_controller_config(policy="fixed", fixed_setpoint=0.12), actuator="slow")
     write_report(result, out)
     return out
 
@@ -50,3 +54,12 @@ def test_every_figure_has_the_same_size(report):
     shapes = {name: matplotlib.image.imread(report / name).shape for name in
               ("estimate.png", "slip_friction.png", "speed_distance.png")}  # fmt: skip
     assert len(set(shapes.values())) == 1, shapes
+
+
+def test_a_report_of_an_incomplete_bag_says_first_what_it_lacks(report, result, tmp_path):
+    assert "Incomplete recording" not in (report / "report.md").read_text()
+    lost = "/ground_truth: 404 of 2501 missing (steps 2097-2500)"
+    write_report(result, tmp_path, {"missing_from_bag": lost}, missing=[lost])
+    text = (tmp_path / "report.md").read_text()
+    assert text.index("**Incomplete recording**") < text.index("| metric | value | unit |")
+    assert f"- {lost}\n" in text

@@ -30,8 +30,10 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 from ebrake_msgs.msg import BrakeCommand, SimStatus, WheelStates
 from ebrake_sim.actuator_presets import check_preset_name
+from ebrake_sim.plant import LandingConfig
 from ebrake_sim.stall import STALL_EXIT, stalled_node
 from ebrake_tools.bag import acknowledged_counts
+from ebrake_tools.completeness import TopicLoss, bag_losses
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
 from ebrake_tools.processes import NodeGroup, NodeProcess
@@ -51,8 +53,6 @@ GRAPH_TOPICS = (
     "/diagnostics:diagnostic_msgs/msg/DiagnosticArray",
 )
 """What a graph run records, typed so the recorder subscribes before any publisher exists."""
-SIM_DATA_TOPICS = ("/ground_speed", "/wheel_states", "/ground_truth")
-"""Topics the simulator publishes once per step, 0..K: a complete bag holds K + 1 of each."""
 LATCHED_TOPICS = ("/friction_estimate",)
 """Recorded transient-local: estimates are latched (depth 100), so those sent before the estimator's writer
 matched the recorder's reader still reach the bag (a run that started at once lost its first 13 ticks)."""
@@ -224,9 +224,10 @@ class GraphRunResult:
         Simulated seconds of the roll, s.
     exit_codes : dict
         Exit status of every node process.
-    missing : dict
-        Messages of each simulator topic (``SIM_DATA_TOPICS``) that the simulator published and the
-        bag does not hold (empty: the bag is complete).
+    missing : dict of str to TopicLoss
+        Per topic of the simulator, the messages it published (its final status says how many) that
+        the bag does not hold: how many and at which steps (empty: the bag holds the whole roll).
+        ``str()`` of each is one line for a report.
     first_step_at : float or None
         ``time.monotonic()`` when the simulator's first status (step 0) arrived, s (None if none came).
     """
@@ -236,7 +237,7 @@ class GraphRunResult:
     wall_time: float
     sim_time: float
     exit_codes: dict[str, int | None]
-    missing: dict[str, int] = field(default_factory=dict)
+    missing: dict[str, TopicLoss] = field(default_factory=dict)
     first_step_at: float | None = None
 
     @property
@@ -330,16 +331,24 @@ RECORD_SETTLE_S = 2.0
 """Wall seconds without a new acknowledgement after which the recorder counts as done with the roll, s."""
 
 
-def _await_recorded(bag: Path, last_step: int, timeout: float) -> dict[str, int]:
-    """Wait until the recorder has acknowledged every message the simulator published; returns what is missing.
+def _published(final: SimStatus) -> dict[str, tuple[int, int]]:
+    """Recorded topic to (messages published, steps between two of them) over the roll, from the final status.
 
-    Stopping the recorder earlier would drop what DDS has not delivered yet. The plant publishes
-    the measurements and the ground truth of steps 0..K; how many commands the controller sent
-    is not known here (it may skip steps), so the wait ends once the plant's topics are complete,
-    or once nothing new was acknowledged for ``RECORD_SETTLE_S`` (then the shortfall per topic is
-    returned), or at ``timeout``.
+    A topic the simulator publishes under another name (remapped for fault injection) is not recorded.
     """
-    expected = {topic: last_step + 1 for topic in SIM_DATA_TOPICS}
+    recorded = {spec.partition(":")[0] for spec in GRAPH_TOPICS}
+    counts = zip(final.topics, final.published, final.every, strict=True)
+    return {t: (int(n), int(e)) for t, n, e in counts if t in recorded}
+
+
+def _await_recorded(bag: Path, expected: dict[str, int], timeout: float) -> None:
+    """Wait until the recorder has acknowledged ``expected`` messages per topic (what the simulator published).
+
+    Stopping the recorder earlier would drop what DDS has not delivered yet. How many commands the
+    controller sent is not known here (it may skip steps), so only the simulator's topics are waited
+    for: until they are complete, or nothing new was acknowledged for ``RECORD_SETTLE_S``, or
+    ``timeout``; what is then still missing is told from the closed bag (:func:`bag_losses`).
+    """
     deadline = time.monotonic() + timeout
     counts = acknowledged_counts(bag)
     changed = time.monotonic()
@@ -352,7 +361,6 @@ def _await_recorded(bag: Path, last_step: int, timeout: float) -> dict[str, int]
             counts, changed = now_counts, time.monotonic()
         elif time.monotonic() - changed > RECORD_SETTLE_S:
             break
-    return {t: n - counts.get(t, 0) for t, n in expected.items() if counts.get(t, 0) < n}
 
 
 def run_graph(config: GraphRunConfig) -> GraphRunResult:
@@ -436,6 +444,12 @@ def _roll(
 ) -> GraphRunResult:
     group, env, node, statuses, bag = run.group, run.env, run.node, run.statuses, run.bag
     seed = {"seed": config.seed}
+    # Readers the simulator waits for on its other topics before step 0 (the measurement topics have min_subscribers):
+    # one whose discovery is late would lose the first steps. /clock is left out: how many readers each node's
+    # time source and waits open there is theirs to change.
+    truth_readers = (bag is not None) + (config.controller_params.get("policy", config.policy) == "oracle")
+    status_readers = 1 + (bag is not None)  # this node's and the recorder's
+    topic_subscribers = f"/sim_status={status_readers}" + (f",/ground_truth={truth_readers}" if truth_readers else "")
     _call_hooks(config.hooks, "before_sim", run)
     group.start(
         "ebrake_sim",
@@ -446,6 +460,7 @@ def _roll(
             "scenario": config.scenario,
             "mode": config.mode,
             "min_subscribers": listeners,
+            "min_topic_subscribers": topic_subscribers,
             **({"actuator": config.actuator} if config.actuator else {}),
             **seed,
             **session,
@@ -502,14 +517,23 @@ def _roll(
     _check_alive(group, allow_done=("sim",), expected=run.expected_exits)
     final = statuses[-1] if statuses else None
     recorder_stopped = any(n.name == "recorder" and id(n) in run.expected_exits for n in group.nodes)
-    missing: dict[str, int] = {}
-    if bag is not None and final is not None and not recorder_stopped:
-        missing = _await_recorded(bag, final.step, config.startup_timeout)
+    published = _published(final) if final is not None else {}
+    if bag is not None and published and not recorder_stopped:
+        _await_recorded(bag, {t: n for t, (n, _) in published.items()}, config.startup_timeout)
     codes = group.stop_all()
     failed = [n for n in group.nodes if n.returncode not in (0, None) and id(n) not in run.expected_exits]
     if failed:
         culprit = failed[0]
         raise NodeFailedError(culprit.name, f"exited with status {culprit.returncode} at shutdown", culprit.log_tail())
+    missing: dict[str, TopicLoss] = {}
+    if bag is not None and published:
+        # Told from the closed bag (a killed recorder's too): the recorder wrote what it had taken when it stopped.
+        rate_hz = float(config.sim_params.get("rate_hz", LandingConfig().rate_hz))
+        missing = bag_losses(bag, published, int(final.step), rate_hz)
+        for loss in missing.values():
+            print(f"orchestrator: the bag misses messages the simulator published: {loss}", file=sys.stderr)
+    elif bag is not None:
+        print("orchestrator: no final /sim_status: whether the bag holds the whole roll is not known", file=sys.stderr)
     return GraphRunResult(
         bag=bag,
         final_status=final,

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
@@ -228,7 +229,10 @@ def _fmt(value: float) -> str:
 
 
 def write_report(
-    result: ClosedLoopResult, out_dir: str | Path, run_info: dict[str, object] | None = None
+    result: ClosedLoopResult,
+    out_dir: str | Path,
+    run_info: dict[str, object] | None = None,
+    missing: Sequence[str] = (),
 ) -> RunMetrics:
     """Write ``metrics.json``, ``report.md`` and the PNG plots of one run into ``out_dir``.
 
@@ -240,6 +244,10 @@ def write_report(
         Folder for the files (created).
     run_info : dict, optional
         Extra figures of the run (wall time, real-time factor, missed steps, ...), written as is.
+    missing : sequence of str
+        A graph run: one line per topic on which the bag lacks messages the simulator published
+        (``GraphRunResult.missing``); the report then says first that its figures cover only what
+        was recorded.
 
     Returns
     -------
@@ -283,6 +291,16 @@ def write_report(
         "",
         f"End of roll: {end}.",
         "",
+    ]
+    if missing:
+        lines += [
+            "**Incomplete recording**: the bag lacks messages the simulator published, so the figures below are"
+            " computed from what it holds:",
+            "",
+            *(f"- {line}" for line in missing),
+            "",
+        ]
+    lines += [
         f"Tire safety: **{'PASS' if metrics.tire_safe else 'FAIL'}** (longest lock above 10 m/s "
         f"{metrics.longest_lock_at_speed * 1e3:.0f} ms; limit 300 ms).",
         "",

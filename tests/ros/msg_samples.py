@@ -46,6 +46,9 @@ def fill(msg, path: str = ""):
         here = f"{path}.{name}"
         if "/" in kind:  # nested message
             fill(getattr(msg, name), here)
+        elif kind.startswith("sequence<"):  # unbounded: two elements, so that order and length both show
+            base = kind[len("sequence<") : -1]
+            setattr(msg, name, [_scalar(base, f"{here}[{i}]") for i in range(2)])
         elif kind.endswith("]"):
             base, size = kind[:-1].split("[")
             values = [_scalar(base, f"{here}[{i}]") for i in range(int(size))]

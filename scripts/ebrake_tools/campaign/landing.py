@@ -115,6 +115,9 @@ def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved
                             estimator_params={"model_path": model, "aircraft_file": aircraft_file},
                             startup_timeout=GRAPH_STARTUP_TIMEOUT)  # fmt: skip
     run = run_graph(config)
+    if run.missing:
+        # Metrics of a roll whose recording lacks steps would pass for another landing: a failed row instead.
+        raise RuntimeError("bag incomplete: " + "; ".join(str(loss) for loss in run.missing.values()))
     missed = -1 if run.final_status is None else int(run.final_status.missed_steps)
     return result_from_bag(run.bag, landing.base_policy, landing.scenario, landing.seed), missed
 

@@ -14,3 +14,7 @@ uint64 missed_steps           # lockstep steps held at the last command (command
 uint64 rejected_commands      # commands rejected as invalid (NaN, inf, negative), 1
 uint64 deadline_misses        # wall-clock mode: steps that overran their period, 1
 string reason                 # why the roll ended, empty while running
+# What the simulator published over the roll, one entry per topic: filled in the final status only (empty while running).
+string[] topics               # the simulator's topics as remapped (/clock, /ground_speed, /wheel_states, /ground_truth, /sim_status)
+uint64[] published            # messages published on each of topics over the whole roll (on /sim_status: this one included), 1
+uint64[] every                # steps between two messages on each of topics: steps 0, every, 2 every, ... below the last, and the last, 1

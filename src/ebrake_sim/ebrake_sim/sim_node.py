@@ -15,9 +15,10 @@ ahead, kept until the plant reaches its step (``early_commands``: the controller
 forged for a future step). Only a command carrying the ``session`` agreed at start-up is considered;
 any other is ignored and counted (``foreign_commands``). Every parameter is read at
 startup only: a runtime update is refused, logged and counted (:mod:`ebrake_sim.input_guard`).
-Before step 0 the node waits up to ``start_timeout`` for a publisher on /brake_command and
-``min_subscribers`` subscribers on /wheel_states and /ground_speed, so nothing of step 0 is lost
-to discovery.
+Before step 0 the node waits up to ``start_timeout`` for a publisher on /brake_command,
+``min_subscribers`` subscribers on /wheel_states and /ground_speed and the counts of
+``min_topic_subscribers`` on its other topics (:mod:`ebrake_sim.topic_counts`), so nothing of the
+first steps is lost to discovery.
 
 Wall-clock mode (real time): each step gets one period dt of wall time; the newest command
 received for a step <= k by the end of step k's period is applied. A step whose publishing ends
@@ -33,7 +34,10 @@ so that a controller can answer a step whose measurements were lost.
 
 The node stamps every message with plant time t_k = k dt and publishes /clock; it is the
 clock, so its own node clock ignores ``use_sim_time``. At the end of the roll the final
-state and a FINISHED (or ABORTED) SimStatus are published and the process exits with
+state and a FINISHED (or ABORTED) SimStatus are published, the latter with the number of
+messages published on each topic (``topics``, ``published``, ``every``: what a complete recording
+holds); the node then lingers, at most ``end_ack_timeout`` wall s, until every reliable subscriber
+has acknowledged every topic (naming in the log the topics that were not), and exits with
 status 0; bad parameters, a missing controller in lockstep, or a diverged integration exit
 with status 1, a stalled lockstep graph with ``STALL_EXIT``.
 """
@@ -68,16 +72,21 @@ from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
 from ebrake_sim.shutdown import StopSignals
 from ebrake_sim.stall import STALL_EXIT, stall_message
+from ebrake_sim.topic_counts import parse_topic_counts
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
 COMMAND_TOPIC = "/brake_command"
 QOS_DEPTH = 1000
 """History of every topic: lockstep needs one message per step in flight, the margin covers bursts."""
-END_ACK_TIMEOUT_S = 5.0
-"""How long the end of the roll may take to be acknowledged by the reliable subscribers of every topic
-before exit, wall s: a bounded linger for a reader that is behind (a recorder in its commit) and for
-retransmissions (Fast DDS acknowledges the last samples only at its next heartbeat)."""
+CLOCK_TOPIC, SPEED_TOPIC, WHEELS_TOPIC, TRUTH_TOPIC, STATUS_TOPIC = SIM_TOPICS = (
+    "/clock",
+    "/ground_speed",
+    "/wheel_states",
+    "/ground_truth",
+    "/sim_status",
+)
+"""What the simulator publishes, in the order of the final status's ``topics`` (``/diagnostics`` is shared)."""
 SERVICE_EVERY = 256
 """Steps between two turns of the executor (parameter services, graph events) during the roll."""
 STATUS_EVERY = 100
@@ -117,12 +126,21 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "stall_timeout": (20.0, ParameterDescriptor(
         description="lockstep: wall time without the step's command after which the run fails as stalled, s",
         floating_point_range=_float_range(0.1, 3600.0))),
+    "end_ack_timeout": (5.0, ParameterDescriptor(
+        description="wall-time bound of the wait, at the end of the roll, until every reliable subscriber of every"
+                    " topic has acknowledged the whole roll (a reader briefly behind still gets it; what is not"
+                    " acknowledged by then is named in the log), s",
+        floating_point_range=_float_range(0.0, 60.0))),
     "start_timeout": (30.0, ParameterDescriptor(
         description="wall-time bound of the wait for the controller and the listeners before step 0, s",
         floating_point_range=_float_range(0.0, 3600.0))),
     "min_subscribers": (1, ParameterDescriptor(
         description="subscribers on /wheel_states to wait for before step 0, 1",
         integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])),
+    "min_topic_subscribers": ("", ParameterDescriptor(
+        description="readers to wait for before step 0 on further topics, as topic=count pairs separated by commas"
+        " (run_graph: /ground_truth=1,/sim_status=2 with its recorder), so that none misses the first steps"
+        " to a late discovery; empty: none")),
     "session": (0, ParameterDescriptor(
         description="sender id of the paired controller: only a /brake_command carrying it is applied, 1 (0: the"
         " default a hand-started controller sends; run_graph draws a random one per run)",
@@ -214,7 +232,9 @@ class SimNode(Node):
         self._lockstep_timeout = p["lockstep_timeout"]
         self._stall_timeout = p["stall_timeout"]
         self._start_timeout = p["start_timeout"]
+        self._end_ack_timeout = p["end_ack_timeout"]
         self._min_subscribers = p["min_subscribers"]
+        self._topic_subscribers = parse_topic_counts(p["min_topic_subscribers"], SIM_TOPICS)
         self._session = p["session"]
         aircraft_file = Path(p["aircraft_file"]) if p["aircraft_file"] else None
         if p["actuator"]:
@@ -246,11 +266,28 @@ class SimNode(Node):
             reliability=ReliabilityPolicy.RELIABLE,
             durability=DurabilityPolicy.VOLATILE,
         )
-        self._pub_clock = self.create_publisher(Clock, "/clock", qos)
-        self._pub_speed = self.create_publisher(GroundSpeed, "/ground_speed", qos)
-        self._pub_wheels = self.create_publisher(WheelStates, "/wheel_states", qos)
-        self._pub_truth = self.create_publisher(GroundTruth, "/ground_truth", qos)
-        self._pub_status = self.create_publisher(SimStatus, "/sim_status", qos)
+        self._pub_clock = self.create_publisher(Clock, CLOCK_TOPIC, qos)
+        self._pub_speed = self.create_publisher(GroundSpeed, SPEED_TOPIC, qos)
+        self._pub_wheels = self.create_publisher(WheelStates, WHEELS_TOPIC, qos)
+        self._pub_truth = self.create_publisher(GroundTruth, TRUTH_TOPIC, qos)
+        self._pub_status = self.create_publisher(SimStatus, STATUS_TOPIC, qos)
+        self._topic_publishers = {
+            CLOCK_TOPIC: self._pub_clock,
+            SPEED_TOPIC: self._pub_speed,
+            WHEELS_TOPIC: self._pub_wheels,
+            TRUTH_TOPIC: self._pub_truth,
+            STATUS_TOPIC: self._pub_status,
+        }
+        self._published = dict.fromkeys(SIM_TOPICS, 0)
+        """Messages published so far per topic: the final status tells a recorder what it must hold."""
+        self._every = {
+            CLOCK_TOPIC: self._clock_every,
+            SPEED_TOPIC: 1,
+            WHEELS_TOPIC: 1,
+            TRUTH_TOPIC: 1,
+            STATUS_TOPIC: STATUS_EVERY,
+        }
+        """Steps between two messages per topic (the last step always has one)."""
         self._sub_command = self.create_subscription(BrakeCommand, COMMAND_TOPIC, self._on_command, qos)
         self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
 
@@ -356,17 +393,20 @@ class SimNode(Node):
         ns = self._step_clock.stamp_ns(k)
         m = plant.measure()
         t = plant.truth()
+        published = self._published
 
         if k % self._clock_every == 0 or state != SimStatus.STATE_RUNNING:
             clock = self._msg_clock
             _stamp(clock.clock, ns)
             self._pub_clock.publish(clock)
+            published[CLOCK_TOPIC] += 1
 
         speed = self._msg_speed
         _stamp(speed.header.stamp, ns)
         speed.step = k
         speed.speed = m.speed
         self._pub_speed.publish(speed)
+        published[SPEED_TOPIC] += 1
 
         wheels = self._msg_wheels
         _stamp(wheels.header.stamp, ns)
@@ -374,6 +414,7 @@ class SimNode(Node):
         wheels.angular_rate[0], wheels.angular_rate[1] = m.wheel_rates
         wheels.brake_torque[0], wheels.brake_torque[1] = m.torques
         self._pub_wheels.publish(wheels)
+        published[WHEELS_TOPIC] += 1
 
         truth = self._msg_truth
         _stamp(truth.header.stamp, ns)
@@ -392,6 +433,7 @@ class SimNode(Node):
         truth.normal_load[0], truth.normal_load[1] = t.normal_load
         truth.brake_torque[0], truth.brake_torque[1] = t.torques
         self._pub_truth.publish(truth)
+        published[TRUTH_TOPIC] += 1
 
         if state != SimStatus.STATE_RUNNING or k % STATUS_EVERY == 0:
             self._publish_status(state, ns)
@@ -409,6 +451,12 @@ class SimNode(Node):
         status.rejected_commands = self.rejected_commands
         status.deadline_misses = self.deadline_misses
         status.reason = self.plant.reason
+        self._published[STATUS_TOPIC] += 1
+        if state != SimStatus.STATE_RUNNING:
+            # What a recording of the roll must hold, this message included.
+            status.topics = [self._topic_publishers[t].topic_name for t in SIM_TOPICS]  # as remapped
+            status.published = [self._published[t] for t in SIM_TOPICS]
+            status.every = [self._every[t] for t in SIM_TOPICS]
         self._pub_status.publish(status)
         self._publish_diagnostics(ns)
 
@@ -428,12 +476,14 @@ class SimNode(Node):
         """Wait (bounded) for the controller and the listeners; True once they are there."""
         deadline = time.monotonic() + self._start_timeout
         need = self._min_subscribers
+        pubs = self._topic_publishers
 
         def ready() -> bool:
             return (
                 self._pub_wheels.get_subscription_count() >= need
                 and self._pub_speed.get_subscription_count() >= need
                 and (need == 0 or self._sub_command.get_publisher_count() >= 1)
+                and all(pubs[t].get_subscription_count() >= n for t, n in self._topic_subscribers.items())
             )
 
         while not ready():
@@ -452,19 +502,19 @@ class SimNode(Node):
     def _await_acknowledged(self) -> None:
         """Linger (bounded) until every reliable subscriber of every topic has acknowledged the whole roll.
 
-        A subscriber briefly behind would otherwise lose the end of the roll when the process exits;
-        what is still unacknowledged after ``END_ACK_TIMEOUT_S`` is named in the log.
+        A subscriber briefly behind would otherwise lose the end of the roll when the process exits: what
+        its reader has not acknowledged is resent from this process's writer histories, and only while it
+        lives. What is still unacknowledged after ``end_ack_timeout`` (wall s) is named in the log.
         """
-        deadline = time.monotonic() + END_ACK_TIMEOUT_S
-        publishers = (self._pub_speed, self._pub_wheels, self._pub_truth, self._pub_clock, self._pub_status)
+        deadline = time.monotonic() + self._end_ack_timeout
         late = []
-        for pub in publishers:
+        for pub in self._topic_publishers.values():
             left = max(deadline - time.monotonic(), 0.0)
             if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
                 late.append(pub.topic_name)
         if late:
             self.get_logger().warning(
-                f"end of the roll not acknowledged by every subscriber within {END_ACK_TIMEOUT_S} s on"
+                f"end of the roll not acknowledged by every subscriber within {self._end_ack_timeout} s on"
                 f" {', '.join(late)} (a reader gone or far behind: it may miss the last steps)"
             )
 
@@ -477,8 +527,11 @@ class SimNode(Node):
                 f" {self._min_subscribers}), {self._sub_command.get_publisher_count()} publisher(s) on"
                 " /brake_command (need 1)"
             )
+            for topic, n in self._topic_subscribers.items():
+                matched = self._topic_publishers[topic].get_subscription_count()
+                detail += f", {matched} subscriber(s) on {topic} (need {n})"
             if self._mode == "lockstep":
-                self.get_logger().error(f"no controller after start_timeout = {self._start_timeout} s: {detail}")
+                self.get_logger().error(f"graph incomplete after start_timeout = {self._start_timeout} s: {detail}")
                 return 1
             self.get_logger().warning(f"starting without the full graph after {self._start_timeout} s: {detail}")
         start = time.monotonic()
@@ -501,7 +554,8 @@ class SimNode(Node):
             f" {busy / max(steps, 1) * 1e6:.0f} us/step busy in the sim; missed {self.missed_steps},"
             f" rejected {self.rejected_commands}, stale {self.stale_commands},"
             f" foreign {self.foreign_commands}, early {self.early_commands}, deadline misses {self.deadline_misses},"
-            f" schedule slip {self.schedule_slip:.6f} s"
+            f" schedule slip {self.schedule_slip:.6f} s; published "
+            + ", ".join(f"{self._topic_publishers[t].topic_name} {n}" for t, n in self._published.items())
         )
         return 1 if plant.reason not in (REASON_STOPPED, "max_time") else 0
 
