@@ -167,7 +167,8 @@ def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, 
     test_node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, QOS)
     sim = start_node(
         "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
-        params={"mode": "wall_clock", "rate_hz": 1000.0, "max_time": 0.5, "min_subscribers": 0},
+        params={"mode": "wall_clock", "rate_hz": 1000.0, "max_time": 0.5, "min_subscribers": 0,
+                "min_topic_subscribers": "/clock=1,/sim_status=1"},  # this node's readers matched before step 0
     )  # fmt: skip
     end_ns = 500_000_000
     try:
@@ -188,9 +189,9 @@ def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, 
     assert final.deadline_misses <= final.step
     assert "deadline misses" in sim.log_tail(5)
     # In real time /clock goes out every WALL_CLOCK_PERIOD_S of sim time (10 ms, every 10th step) and at
-    # the end; the first ones may go before this node's reader is matched (min_subscribers 0: discovery
-    # took up to 0.27 s of the 0.5 s roll in a CI run), so only the last 0.1 s are required to be seen.
-    assert len(clocks) >= 10 and clocks == list(range(clocks[0], end_ns + 1, 10_000_000)), clocks
+    # the end. Without the start gate on this node's /clock reader a CI run saw only 6 of the last 10
+    # (discovery took up to 0.4 s of the 0.5 s roll); with it the whole roll's ticks must arrive.
+    assert clocks == list(range(0, end_ns + 1, 10_000_000)), clocks
     final_diagnostics = diagnostics[end_ns]
     slip = float(final_diagnostics["schedule_slip_s"])
     assert int(final_diagnostics["deadline_misses"]) == final.deadline_misses
