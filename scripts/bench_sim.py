@@ -96,6 +96,7 @@ def bench_node(max_time: float, rate_hz: float, fast_controller: bool) -> None:
             lease.env(),
             node_name="sim",
             params={"scenario": "Dry", "rate_hz": rate_hz, "max_time": max_time, "lockstep_timeout": 2.0},
+            use_sim_time=False,
         )
         wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
         try:

@@ -360,6 +360,7 @@ def _run(
             "touchdown_speed": float(config.touchdown_speed),
             "max_time": float(config.max_time),
         },
+        use_sim_time=False,
     )
 
     def connected(topic: str, pubs: int, subs: int) -> None:

@@ -37,22 +37,25 @@ def _stamp(msg, step: int, rate_hz: float) -> None:
 
 
 def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: list[str] | None = None) -> int:
-    """Run the attacker node until interrupted (or ``count`` messages for the flooding kinds); exit status."""
+    """Run the attacker node until stopped (``ebrake_sim.shutdown``; the flooding kinds send ``count`` messages).
+
+    Returns
+    -------
+    int
+        The exit status.
+    """
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     from ebrake_msgs.msg import BrakeCommand, GroundSpeed, WheelStates
+    from ebrake_sim.shutdown import run_node
 
-    rclpy.init(args=args)
-    node = rclpy.create_node("attacker")
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     sent = {"messages": 0, "first_step": -1, "last_step": -1}
-    pub_command = node.create_publisher(BrakeCommand, "/brake_command", qos)
-    pub_wheels = node.create_publisher(WheelStates, "/wheel_states", qos)
-    pub_speed = node.create_publisher(GroundSpeed, "/ground_speed", qos)
     speeds: dict[int, GroundSpeed] = {}
     done = [False]
+    pubs: dict[str, object] = {}
 
     def on_speed(msg: GroundSpeed) -> None:
         if msg.header.frame_id:
@@ -71,7 +74,7 @@ def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: lis
         if kind == "future" and not speeds:
             return
         if kind == "impostor":
-            pub_command.publish(BrakeCommand(step=k, torque=[IMPOSTOR_TORQUE, IMPOSTOR_TORQUE]))
+            pubs["/brake_command"].publish(BrakeCommand(step=k, torque=[IMPOSTOR_TORQUE, IMPOSTOR_TORQUE]))
             sent["messages"] += 1
         elif kind == "future":
             # Its own step's speed if it came first, else the newest before (a plausible value either way).
@@ -80,8 +83,8 @@ def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: lis
                 forged.step = k + 1
                 forged.header.frame_id = FORGED_MARK  # so that it forges from the plant's messages only
                 _stamp(forged, k + 1, rate_hz)
-            pub_speed.publish(speed)
-            pub_wheels.publish(wheels)
+            pubs["/ground_speed"].publish(speed)
+            pubs["/wheel_states"].publish(wheels)
             sent["messages"] += 2
         elif kind in ("flood", "bigstring"):
             forged = copy.deepcopy(msg)
@@ -91,21 +94,22 @@ def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: lis
                 if kind == "flood":
                     forged.step = k + FLOOD_STEP_OFFSET + i
                     _stamp(forged, forged.step, rate_hz)
-                pub_wheels.publish(forged)
+                pubs["/wheel_states"].publish(forged)
             sent["messages"] += count
             done[0] = True
 
-    node.create_subscription(WheelStates, "/wheel_states", on_wheels, qos)
-    node.create_subscription(GroundSpeed, "/ground_speed", on_speed, qos)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        summary.write_text(json.dumps({"kind": kind, **sent}))
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    def roll(node: Node) -> None:
+        try:
+            for topic, msg_type in (("/brake_command", BrakeCommand), ("/wheel_states", WheelStates),
+                                    ("/ground_speed", GroundSpeed)):  # fmt: skip
+                pubs[topic] = node.create_publisher(msg_type, topic, qos)
+            node.create_subscription(WheelStates, "/wheel_states", on_wheels, qos)
+            node.create_subscription(GroundSpeed, "/ground_speed", on_speed, qos)
+            rclpy.spin(node)
+        finally:
+            summary.write_text(json.dumps({"kind": kind, **sent}))
+
+    return run_node(lambda: rclpy.create_node("attacker"), roll, "attacker", args)
 
 
 class AttackerHook:

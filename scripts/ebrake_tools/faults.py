@@ -149,12 +149,14 @@ def _shift_stamp(stamp, seconds: float) -> None:
 
 
 def run_injector(config_path: Path, args: list[str] | None = None) -> int:
-    """Run the injector node until SIGINT; returns the exit status."""
+    """Run the injector node until SIGINT, SIGTERM or SIGHUP; returns the exit status (``ebrake_sim.shutdown``)."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, WheelStates
+    from ebrake_sim.shutdown import run_node
 
     cfg = json.loads(Path(config_path).read_text())
     faults = [FaultSpec(**f) for f in cfg["faults"]]
@@ -179,8 +181,6 @@ def run_injector(config_path: Path, args: list[str] | None = None) -> int:
         tmp.write_text(json.dumps({"applied": dict(applied)}, indent=1))
         tmp.replace(summary_path)
 
-    rclpy.init(args=args)
-    node = rclpy.create_node("fault_injector")
     pubs: dict[str, object] = {}
 
     def handler(topic: str) -> Callable:
@@ -245,43 +245,51 @@ def run_injector(config_path: Path, args: list[str] | None = None) -> int:
 
         return on_message
 
+    class InjectorNode(Node):
+        """The injector's node; it owns its executor, released in ``destroy_node`` once the stop signals are quiet."""
+
+        def __init__(self) -> None:
+            super().__init__("fault_injector")
+            self.spinner = SingleThreadedExecutor()
+            self.spinner.add_node(self)
+
+        def destroy_node(self) -> None:
+            self.spinner.shutdown()
+            super().destroy_node()
+
+    def roll(node: InjectorNode) -> None:
+        executor = node.spinner
+        try:
+            for topic in topics:
+                if topic != "/brake_command":
+                    pubs[topic] = node.create_publisher(types[topic][0], topic, types[topic][1])
+            upstream = [
+                node.create_subscription(types[t][0], RAW + t, handler(t), types[t][1])
+                for t in topics
+                if PRODUCER[t] != "sim"
+            ]
+
+            def ready() -> bool:
+                outputs = all(pubs[t].get_subscription_count() >= n for t, n in topics.items() if t != "/brake_command")
+                return outputs and all(sub.get_publisher_count() >= 1 for sub in upstream)
+
+            deadline = time.monotonic() + 60.0
+            while rclpy.ok() and not ready() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.02)
+            if not ready():
+                node.get_logger().warning("starting without every output and upstream matched")
+            if "/brake_command" in topics:
+                pubs["/brake_command"] = node.create_publisher(BrakeCommand, "/brake_command", qos)
+            for topic in topics:
+                if PRODUCER[topic] == "sim":
+                    node.create_subscription(types[topic][0], RAW + topic, handler(topic), types[topic][1])
+            node.get_logger().info(f"injecting {len(faults)} faults on {sorted(topics)}")
+            executor.spin()
+        finally:
+            write_summary()
+
     write_summary()
-    code = 0
-    try:
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        for topic in topics:
-            if topic != "/brake_command":
-                pubs[topic] = node.create_publisher(types[topic][0], topic, types[topic][1])
-        upstream = [
-            node.create_subscription(types[t][0], RAW + t, handler(t), types[t][1])
-            for t in topics
-            if PRODUCER[t] != "sim"
-        ]
-
-        def ready() -> bool:
-            outputs = all(pubs[t].get_subscription_count() >= n for t, n in topics.items() if t != "/brake_command")
-            return outputs and all(sub.get_publisher_count() >= 1 for sub in upstream)
-
-        deadline = time.monotonic() + 60.0
-        while rclpy.ok() and not ready() and time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.02)
-        if not ready():
-            node.get_logger().warning("starting without every output and upstream matched")
-        if "/brake_command" in topics:
-            pubs["/brake_command"] = node.create_publisher(BrakeCommand, "/brake_command", qos)
-        for topic in topics:
-            if PRODUCER[topic] == "sim":
-                node.create_subscription(types[topic][0], RAW + topic, handler(topic), types[topic][1])
-        node.get_logger().info(f"injecting {len(faults)} faults on {sorted(topics)}")
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        write_summary()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(InjectorNode, roll, "fault_injector", args)
 
 
 # --------------------------------------------------------------------------------------------

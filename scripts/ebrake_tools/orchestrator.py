@@ -452,6 +452,7 @@ def _roll(
             **config.sim_params,
         },
         extra_args=_remap_args(config.remaps.get("sim", ())),
+        use_sim_time=False,
     )
 
     def alive() -> None:

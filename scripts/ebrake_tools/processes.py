@@ -170,10 +170,14 @@ def start_node(
     params_file: str | os.PathLike[str] | None = None,
     log_dir: Path | None = None,
     extra_args: Sequence[str] = (),
+    use_sim_time: bool = True,
 ) -> NodeProcess:
-    """Start ``ros2 run <package> <executable> --ros-args ...`` as a child process."""
+    """Start ``ros2 run <package> <executable> --ros-args ...`` as a child process.
+
+    ``use_sim_time`` false is for the simulator, the clock source, which refuses to start on sim time.
+    """
     argv = [str(executable_path(package, executable)), *extra_args]
-    argv += ros_arguments(node_name, params, params_file)
+    argv += ros_arguments(node_name, params, params_file, use_sim_time)
     label = node_name or executable
     log_path = (log_dir / f"{label}.log") if log_dir else None
     return NodeProcess(label, argv, dict(env), log_path, hold_stop_signals=True).start()

@@ -110,6 +110,8 @@ def graph_cycle(
     """
     workdir.mkdir(parents=True, exist_ok=True)
     sim_params = {"scenario": "Dry", "max_time": 1.0, "min_subscribers": 2, "start_timeout": 60.0}
+    # The simulator is the clock source: it refuses use_sim_time true, which ros_arguments sets by default.
+    sim_params["use_sim_time"] = False
     specs = [
         ("estimator", "ebrake_estimator", "estimator_node", {}),
         ("controller", "ebrake_controller", "controller_node", {"policy": "mlp"}),

@@ -133,7 +133,7 @@ def test_sim_applies_only_the_paired_controller_and_early_answers(ros_env, test_
     sim = start_node(
         "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
         params={"scenario": "Dry", "seed": 3, "rate_hz": RATE_HZ, "max_time": MAX_TIME, "session": SESSION,
-                "lockstep_timeout": 2.0, "min_subscribers": 1, "start_timeout": 30.0},
+                "lockstep_timeout": 2.0, "min_subscribers": 1, "start_timeout": 30.0}, use_sim_time=False,
     )  # fmt: skip
     speeds: dict[int, GroundSpeed] = {}
     wheels: dict[int, WheelStates] = {}

@@ -97,6 +97,7 @@ def test_lockstep_trajectory_equals_in_process_run(ros_env, test_node, tmp_path,
         "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
         params={"scenario": scenario, "seed": SEED, "rate_hz": RATE_HZ, "sensor_noise": True,
                 "lockstep_timeout": LOCKSTEP_TIMEOUT, "min_subscribers": 1, "start_timeout": 30.0},
+        use_sim_time=False,
     )  # fmt: skip
     try:
         truths, statuses = _run_controller(test_node, sim)
@@ -168,6 +169,7 @@ def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, 
     sim = start_node(
         "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path,
         params={"mode": "wall_clock", "rate_hz": 1000.0, "max_time": 0.5, "min_subscribers": 0},
+        use_sim_time=False,
     )  # fmt: skip
     end_ns = 500_000_000
     try:
@@ -201,17 +203,29 @@ def test_wall_clock_runs_in_real_time_and_reports_deadlines(ros_env, test_node, 
     ("params", "message"),
     [
         ({"scenario": "Nope"}, "unknown scenario 'Nope'"),
-        ({"rate_hz": 5.0}, "rate_hz"),
+        ({"rate_hz": 5.0}, "parameter rate_hz must be a floating-point number in [10, 100000], got 5.0"),
         ({"mode": "fast"}, "mode must be one of"),
-        ({"seed": 1.5}, "seed"),
+        ({"seed": 1.5}, "parameter seed must be an integer in [0, 2147483647]"),
         ({"actuator": "turbo"}, "unknown actuator preset 'turbo'; allowed: slow, medium, fast"),
+        ({"use_sim_time": True}, "parameter use_sim_time must be false for the simulator: it is the clock source"),
     ],
-    ids=["unknown-scenario", "rate-out-of-range", "bad-mode", "seed-not-an-integer", "unknown-actuator-preset"],
+    ids=[
+        "unknown-scenario",
+        "rate-out-of-range",
+        "bad-mode",
+        "seed-not-an-integer",
+        "unknown-actuator-preset",
+        "sim-time-refused",
+    ],
 )
-def test_bad_parameters_exit_with_a_clear_error(ros_env, tmp_path, params, message):
-    sim = start_node("ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path, params=params)
+def test_bad_parameters_exit_2_with_one_fatal_line(ros_env, tmp_path, params, message):
+    sim = start_node(
+        "ebrake_sim", "sim_node", ros_env, node_name="sim", log_dir=tmp_path, params=params, use_sim_time=False
+    )
     try:
-        assert sim.wait(timeout=30.0) == 1
+        assert sim.wait(timeout=30.0) == 2
     finally:
         sim.stop()
-    assert message in sim.log_tail(), sim.log_tail()
+    lines = [line for line in sim.log_tail().splitlines() if line.strip()]
+    assert len(lines) == 1, lines  # no traceback, nothing logged before the refusal
+    assert lines[0].startswith("[ebrake_sim] fatal: ") and message in lines[0], lines[0]

@@ -61,7 +61,7 @@ from dataclasses import dataclass
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -90,7 +90,7 @@ from ebrake_sim.input_guard import (
 )
 from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.sensors import Measurement
-from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.shutdown import run_node
 from ebrake_sim.stall import STALL_EXIT, stall_message
 from ebrake_sim.startup_parameters import declare_checked
 from ebrake_sim.step_reach import StepReach
@@ -177,10 +177,13 @@ class ControllerNode(Node):
             "controller", parameter_overrides=parameter_overrides, automatically_declare_parameters_from_overrides=False
         )
         defaults = read_parameters()
-        for name, (unit, description) in PARAMETERS.items():
-            declare_checked(
-                self, name, defaults[name], ParameterDescriptor(description=f"{description} ({unit or '-'})")
-            )
+        for name, spec in PARAMETERS.items():
+            descriptor = ParameterDescriptor(description=f"{spec.description} ({spec.unit or '-'})")
+            if spec.low is not None:
+                descriptor.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high)]
+            if spec.choices:
+                descriptor.additional_constraints = "one of: " + ", ".join(spec.choices)
+            declare_checked(self, name, defaults[name], descriptor)
 
         def p(name: str, default: object, descriptor: ParameterDescriptor) -> Parameter:
             # What the loop reads once is declared read-only: a runtime update is refused, not ignored.
@@ -750,30 +753,7 @@ class ControllerNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run ebrake_controller controller_node``; SIGINT, SIGTERM or SIGHUP: status 0."""
-    signals = StopSignals().install()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        if not signals.requested:
-            node = ControllerNode()
-            node.spin_roll()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, FileNotFoundError) as exc:
-        if not signals.requested:
-            print(f"[controller] fatal: {exc}", file=sys.stderr)
-            code = 2
-    except Exception:
-        # An rcl call that fails because a stop signal shut the context down is the stop, not a fault.
-        if not signals.requested:
-            raise
-    finally:
-        signals.quiet()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(code)
+    sys.exit(run_node(ControllerNode, ControllerNode.spin_roll, "controller", args))
 
 
 if __name__ == "__main__":

@@ -2,7 +2,7 @@
 
 Parameter names are the ROS parameter names of ``config/controller.yaml`` (nested
 groups flattened with dots, as ROS 2 does): ``policy``, ``sliding_mode.reaching_gain``,
-``pilot.torque``, ... :data:`PARAMETERS` lists each with its unit and description, for
+``pilot.torque``, ... :data:`PARAMETERS` lists each with its unit, description and range, for
 the node's parameter descriptors; :func:`config_from_parameters` builds the validated
 :class:`~ebrake_controller.controller.ControllerConfig` from such a flat mapping, so
 the node and the in-process loop share one translation.
@@ -10,16 +10,17 @@ the node and the in-process loop share one translation.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import yaml
 
 from ebrake_controller.controller import ControllerConfig
 from ebrake_controller.pilot import PilotDemand
-from ebrake_controller.setpoint import SetpointParams
-from ebrake_controller.sliding_mode import SlidingModeGains
+from ebrake_controller.setpoint import POLICIES, SetpointParams
+from ebrake_controller.sliding_mode import MAX_INTEGRAL_GAIN, MAX_REACHING_GAIN, SlidingModeGains
 
 PACKAGE = "ebrake_controller"
 FILE_NAME = "controller.yaml"
@@ -50,31 +51,59 @@ def default_parameter_file() -> Path:
         ) from None
 
 
-PARAMETERS: dict[str, tuple[str, str]] = {
-    "policy": ("", "set-point policy: mlp, oracle (evaluation only), fixed, uncertainty_aware, kalman, rls"),
-    "fixed_setpoint": ("1", "slip set point of the fixed policy"),
-    "fallback_setpoint": ("1", "slip set point when the policy's is unusable"),
-    "conservative_setpoint": ("1", "floor of the uncertainty_aware set point"),
-    "min_setpoint": ("1", "lower clip of any set point"),
-    "max_setpoint": ("1", "upper clip of any set point"),
-    "max_estimate_age": ("s", "oldest estimate (sim time since its stamp) still used"),
-    "confidence_sigmas": ("1", "z of the uncertainty_aware set point lambda^ - z sigma"),
-    "change_sigmas": ("1", "z_c of the uncertainty_aware drop detector (in combined sigmas)"),
-    "release_time": ("s", "uncertainty_aware: hold at or below lambda_c after a detected drop (0: off)"),
-    "kalman_process_std": ("1", "kalman policy: random-walk step sqrt(q) per estimate"),
-    "kalman_reset_sigmas": ("1", "kalman policy: innovation gate g (in innovation sigmas) that restarts the filter"),
-    "sliding_mode.reaching_gain": ("1/s", "reaching gain k of s' = -k sat(s / phi)"),
-    "sliding_mode.boundary_layer": ("1", "boundary layer phi, in slip"),
-    "sliding_mode.integral_gain": ("1/s", "conditional integrator gain k_i (0: off)"),
-    "observer_time_constant": ("s", "wheel-acceleration filter time constant of the tire-torque observer"),
-    "min_speed": ("m/s", "anti-skid cut-out speed"),
-    "measurement_timeout": ("s", "hold on missing data before release to the pilot's demand"),
-    "lock_slip": ("1", "measured slip from which a wheel counts as locked"),
-    "pilot.torque": ("N m", "pilot's brake torque demand per wheel after the ramp"),
-    "pilot.delay": ("s", "time after touchdown before the pilot brakes"),
-    "pilot.ramp_time": ("s", "time for the demand to ramp from 0 to pilot.torque"),
+class ParameterSpec(NamedTuple):
+    """One controller parameter: its unit, what it is, and the closed range the core's checks lie in."""
+
+    unit: str
+    description: str
+    low: float | None = None
+    """Lower end of the range (None: not a number); the core may refuse the end itself (an open interval)."""
+    high: float | None = None
+    """Upper end of the range, ``math.inf`` where the core asks only for a finite number."""
+    choices: tuple[str, ...] = ()
+    """The values a string parameter allows."""
+
+
+SETPOINT_RANGE = (0.0, 1.0)
+"""Every set point and both clip limits lie in (0, 1): 0 < min_setpoint <= set points <= max_setpoint < 1."""
+
+PARAMETERS: dict[str, ParameterSpec] = {
+    "policy": ParameterSpec("", "set-point policy (oracle: evaluation only)", choices=POLICIES),
+    "fixed_setpoint": ParameterSpec("1", "slip set point of the fixed policy", *SETPOINT_RANGE),
+    "fallback_setpoint": ParameterSpec("1", "slip set point when the policy's is unusable", *SETPOINT_RANGE),
+    "conservative_setpoint": ParameterSpec("1", "floor of the uncertainty_aware set point", *SETPOINT_RANGE),
+    "min_setpoint": ParameterSpec("1", "lower clip of any set point", *SETPOINT_RANGE),
+    "max_setpoint": ParameterSpec("1", "upper clip of any set point", *SETPOINT_RANGE),
+    "max_estimate_age": ParameterSpec("s", "oldest estimate (sim time since its stamp) still used", 0.0, 10.0),
+    "confidence_sigmas": ParameterSpec("1", "z of the uncertainty_aware set point lambda^ - z sigma", 0.0, 5.0),
+    "change_sigmas": ParameterSpec("1", "z_c of the uncertainty_aware drop detector (in combined sigmas)", 0.0, 100.0),
+    "release_time": ParameterSpec(
+        "s", "uncertainty_aware: hold at or below lambda_c after a detected drop (0: off)", 0.0, 1.0
+    ),
+    "kalman_process_std": ParameterSpec("1", "kalman policy: random-walk step sqrt(q) per estimate", 0.0, 0.1),
+    "kalman_reset_sigmas": ParameterSpec(
+        "1", "kalman policy: innovation gate g (in innovation sigmas) that restarts the filter", 0.0, 100.0
+    ),
+    "sliding_mode.reaching_gain": ParameterSpec(
+        "1/s", "reaching gain k of s' = -k sat(s / phi)", 0.0, MAX_REACHING_GAIN
+    ),
+    "sliding_mode.boundary_layer": ParameterSpec("1", "boundary layer phi, in slip", 0.0, 0.5),
+    "sliding_mode.integral_gain": ParameterSpec(
+        "1/s", "conditional integrator gain k_i (0: off)", 0.0, MAX_INTEGRAL_GAIN
+    ),
+    "observer_time_constant": ParameterSpec(
+        "s", "wheel-acceleration filter time constant of the tire-torque observer", 0.0, 0.1
+    ),
+    "min_speed": ParameterSpec("m/s", "anti-skid cut-out speed", 0.0, 100.0),
+    "measurement_timeout": ParameterSpec("s", "hold on missing data before release to the pilot's demand", 0.0, 1.0),
+    "lock_slip": ParameterSpec("1", "measured slip from which a wheel counts as locked", 0.5, 1.0),
+    "pilot.torque": ParameterSpec("N m", "pilot's brake torque demand per wheel after the ramp", 0.0, math.inf),
+    "pilot.delay": ParameterSpec("s", "time after touchdown before the pilot brakes", 0.0, math.inf),
+    "pilot.ramp_time": ParameterSpec("s", "time for the demand to ramp from 0 to pilot.torque", 0.0, math.inf),
 }
-"""Every controller parameter: name -> (unit, description)."""
+"""Every controller parameter. The ranges are those of the dataclasses' checks (``SetpointParams``,
+``SlidingModeGains``, ``PilotDemand``, ``ControllerConfig``) closed at both ends; the set points' mutual order
+is checked by ``SetpointParams`` alone. tests/test_controller_config.py holds each range to the checks."""
 
 _SETPOINT_FIELDS = (
     "policy",

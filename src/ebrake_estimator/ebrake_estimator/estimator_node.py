@@ -32,7 +32,7 @@ import rclpy
 from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -58,7 +58,7 @@ from ebrake_sim.input_guard import (
     step_problem,
 )
 from ebrake_sim.sensors import Measurement
-from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.shutdown import STARTUP_ERRORS, run_node
 from ebrake_sim.startup_parameters import declare_checked
 from ebrake_sim.step_reach import StepReach
 from ebrake_sim.wait_set import SubscriptionWaiter
@@ -119,8 +119,8 @@ class EstimatorNode(Node):
             "kind",
             "mlp",
             ParameterDescriptor(
-                description=f"estimator: one of {KINDS}",
-                additional_constraints=f"one of {', '.join(KINDS)}",
+                description="estimator: the MC-dropout MLP, the window least-squares baseline or streaming RLS",
+                additional_constraints="one of: " + ", ".join(KINDS),
             ),
         ).value
         model_path = p(
@@ -324,31 +324,7 @@ def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run ebrake_estimator estimator_node``; SIGINT, SIGTERM or SIGHUP stop it with status 0."""
     # A crash in native code (rcl, DDS, the MC-dropout kernel) then leaves the Python stacks of every thread in the log.
     faulthandler.enable()
-    signals = StopSignals().install()
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        if not signals.requested:
-            node = EstimatorNode()
-            node.spin_roll()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ArtifactError, ValueError, FileNotFoundError) as exc:
-        # Bad model or parameters: say exactly what and stop; there is nothing safe to publish.
-        if not signals.requested:
-            print(f"[estimator] fatal: {exc}", file=sys.stderr)
-            code = 2
-    except Exception:
-        # An rcl call that fails because a stop signal shut the context down is the stop, not a fault.
-        if not signals.requested:
-            raise
-    finally:
-        signals.quiet()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(code)
+    sys.exit(run_node(EstimatorNode, EstimatorNode.spin_roll, "estimator", args, (*STARTUP_ERRORS, ArtifactError)))
 
 
 if __name__ == "__main__":

@@ -16,13 +16,13 @@ SIGTERM and SIGHUP records the signal and returns, and rclpy's handler, chained 
 by ``rclpy.init``, still shuts the context down, so the node's loops end through
 ``ExternalShutdownException`` or ``rclpy.ok()`` only after the helper thread has triggered the
 guard conditions. :meth:`StopSignals.quiet` then uninstalls rclpy's handler, which joins the
-helper thread, before anything is destroyed, and ignores later signals. Every node's
-``main()``::
+helper thread, before anything is destroyed, and ignores later signals. Every node process's
+``main()`` is :func:`run_node`, which does that in this order::
 
     signals = StopSignals().install()  # before rclpy.init
     rclpy.init(args=args)
     try:
-        node = Node(); node.spin()
+        node = build(); roll(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
@@ -39,12 +39,23 @@ from __future__ import annotations
 
 import signal
 import sys
+from collections.abc import Callable
 from types import FrameType
+from typing import TypeVar
 
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 from rclpy.signals import uninstall_signal_handlers
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 """Signals that ask a node to stop: Ctrl-C, ``kill`` / ``ros2 launch``'s escalation, a closed terminal."""
+STARTUP_EXIT = 2
+"""Exit status of a node that refuses to start (bad parameter, file or model), after one ``fatal`` line."""
+STARTUP_ERRORS: tuple[type[Exception], ...] = (ValueError, FileNotFoundError)
+"""What a node raises for a bad parameter or file (``ebrake_sim.startup_parameters`` turns rclpy's into these)."""
+
+N = TypeVar("N", bound=Node)
 
 
 class StopSignals:
@@ -95,3 +106,63 @@ class StopSignals:
         if signum == signal.SIGHUP:
             # rclpy handles SIGINT and SIGTERM only: a closed terminal stops the node the way SIGTERM does.
             signal.raise_signal(signal.SIGTERM)
+
+
+def run_node(
+    build: Callable[[], N],
+    roll: Callable[[N], int | None],
+    name: str,
+    args: list[str] | None = None,
+    startup_errors: tuple[type[Exception], ...] = STARTUP_ERRORS,
+) -> int:
+    """Run one node process from ``rclpy.init`` to shutdown; the body of every node's ``main()``.
+
+    Parameters
+    ----------
+    build : callable
+        Builds the node (declares and checks its parameters); called after ``rclpy.init``.
+    roll : callable
+        The node's loop; returns the exit status (None: 0). Ends when a stop signal shuts the
+        context down, by ``ExternalShutdownException`` or by checking ``rclpy.ok()``. The executors
+        and wait sets it uses belong to the node, which releases them in ``destroy_node``: run
+        only once the stop signals are quiet (a local one would be freed before).
+    name : str
+        Node name for the ``[<name>] fatal: <reason>`` line of a refused start.
+    args : list of str, optional
+        Command line for ``rclpy.init`` (``--ros-args ...``).
+    startup_errors : tuple of exception types
+        What ``build`` or ``roll`` raise for a bad parameter, file or model: one line on stderr and
+        ``STARTUP_EXIT``, no traceback.
+
+    Returns
+    -------
+    int
+        0 once a stop signal came (SIGINT, SIGTERM, SIGHUP, at any moment, twice included),
+        else ``STARTUP_EXIT`` for a refused start, else what ``roll`` returned. Anything else
+        raised without a stop signal propagates (a traceback and status 1).
+    """
+    signals = StopSignals().install()
+    rclpy.init(args=args)
+    node: N | None = None
+    code = 0
+    try:
+        if not signals.requested:
+            node = build()
+            code = roll(node) or 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except startup_errors as exc:
+        # Nothing safe can run on a bad parameter or file: say exactly what, once.
+        if not signals.requested:
+            print(f"[{name}] fatal: {exc}", file=sys.stderr)
+            code = STARTUP_EXIT
+    except Exception:
+        # An rcl call that fails because a stop signal shut the context down is the stop, not a fault.
+        if not signals.requested:
+            raise
+    finally:
+        signals.quiet()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0 if signals.requested else code

@@ -14,7 +14,8 @@ for another step is stale and ignored (counted on ``/diagnostics``), except one 
 ahead, kept until the plant reaches its step (``early_commands``: the controller answered measurements
 forged for a future step). Only a command carrying the ``session`` agreed at start-up is considered;
 any other is ignored and counted (``foreign_commands``). Every parameter is read at
-startup only: a runtime update is refused, logged and counted (:mod:`ebrake_sim.input_guard`).
+startup only and declared read-only: a runtime update is refused, logged and counted
+(:mod:`ebrake_sim.input_guard`).
 Before step 0 the node waits up to ``start_timeout`` for a publisher on /brake_command and
 ``min_subscribers`` subscribers on /wheel_states and /ground_speed, so nothing of step 0 is lost
 to discovery.
@@ -32,10 +33,11 @@ wakes every ``use_sim_time`` node. Bounded-wait lockstep (``lockstep_timeout`` >
 so that a controller can answer a step whose measurements were lost.
 
 The node stamps every message with plant time t_k = k dt and publishes /clock; it is the
-clock, so its own node clock ignores ``use_sim_time``. At the end of the roll the final
-state and a FINISHED (or ABORTED) SimStatus are published and the process exits with
-status 0; bad parameters, a missing controller in lockstep, or a diverged integration exit
-with status 1, a stalled lockstep graph with ``STALL_EXIT``.
+clock, so it refuses to start with ``use_sim_time`` true (its node clock would follow its own
+/clock). At the end of the roll the final state and a FINISHED (or ABORTED) SimStatus are
+published and the process exits with status 0; bad parameters exit with ``STARTUP_EXIT`` (2)
+after one ``fatal`` line, a missing controller in lockstep or a diverged integration with
+status 1, a stalled lockstep graph with ``STALL_EXIT``.
 """
 
 from __future__ import annotations
@@ -45,15 +47,12 @@ import sys
 import time
 from pathlib import Path
 
-import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
@@ -66,8 +65,9 @@ from ebrake_sim.log_throttle import LogThrottle
 from ebrake_sim.plant import MAX_RATE_HZ, MAX_TIME_S, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
-from ebrake_sim.shutdown import StopSignals
+from ebrake_sim.shutdown import run_node
 from ebrake_sim.stall import STALL_EXIT, stall_message
+from ebrake_sim.startup_parameters import declare_checked
 from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
@@ -106,7 +106,7 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)])),
     "mode": ("lockstep", ParameterDescriptor(
         description="lockstep (deterministic, waits for each command) or wall_clock (real time)",
-        additional_constraints="one of: lockstep, wall_clock")),
+        additional_constraints="one of: " + ", ".join(MODES))),
     "rate_hz": (1000.0, ParameterDescriptor(
         description="plant step rate (one measurement and one command per step), Hz",
         floating_point_range=_float_range(MIN_RATE_HZ, MAX_RATE_HZ))),
@@ -121,7 +121,8 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         description="wall-time bound of the wait for the controller and the listeners before step 0, s",
         floating_point_range=_float_range(0.0, 3600.0))),
     "min_subscribers": (1, ParameterDescriptor(
-        description="subscribers on /wheel_states to wait for before step 0, 1",
+        description="subscribers on /wheel_states and on /ground_speed to wait for before step 0 (and, if > 0, a"
+                    " publisher on /brake_command), 1",
         integer_range=[IntegerRange(from_value=0, to_value=100, step=1)])),
     "session": (0, ParameterDescriptor(
         description="sender id of the paired controller: only a /brake_command carrying it is applied, 1 (0: the"
@@ -138,6 +139,7 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
         description="initial ground speed, m/s; 0: the aircraft file's",
         floating_point_range=_float_range(0.0, 150.0))),
 }  # fmt: skip
+"""Every parameter of the node: name -> (default, descriptor). All are read at startup only (declared read-only)."""
 
 
 def _stamp(stamp: Time, nanoseconds: int) -> None:
@@ -201,12 +203,17 @@ class SimNode(Node):
     """
 
     def __init__(self) -> None:
-        # The simulator is the clock: it stamps everything with plant time and publishes /clock.
-        # Its own node clock stays on system time whatever use_sim_time says (the orchestrator
-        # sets it on every node): subscribed to its own /clock, each publish cost about 5x more.
-        super().__init__("ebrake_sim", parameter_overrides=[Parameter("use_sim_time", value=False)])
+        super().__init__("ebrake_sim")
+        # The simulator is the clock: it stamps everything with plant time and publishes /clock. A node
+        # clock on sim time would follow its own /clock (and each publish cost about 5x more subscribed to it).
+        if self.get_parameter("use_sim_time").value:
+            raise ValueError(
+                "parameter use_sim_time must be false for the simulator: it is the clock source (it publishes"
+                " /clock); set use_sim_time true on the other nodes only"
+            )
         for name, (default, descriptor) in PARAMETERS.items():
-            self.declare_parameter(name, default, descriptor)
+            descriptor.read_only = True
+            declare_checked(self, name, default, descriptor)
         p = {name: self.get_parameter(name).value for name in PARAMETERS}
         if p["mode"] not in MODES:
             raise ValueError(f"parameter mode must be one of {MODES}, got {p['mode']!r}")
@@ -572,29 +579,7 @@ class SimNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run ebrake_sim sim_node``; SIGINT, SIGTERM or SIGHUP stop it with status 0."""
-    signals = StopSignals().install()
-    rclpy.init(args=args)
-    code = 1
-    node: SimNode | None = None
-    try:
-        if not signals.requested:
-            node = SimNode()
-            code = node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    except (ValueError, FileNotFoundError, ParameterException) as exc:
-        if not signals.requested:
-            rclpy.logging.get_logger("ebrake_sim").error(f"cannot start: {exc}")
-    except Exception:
-        # An rcl call that fails because a stop signal shut the context down mid-step is the stop, not a fault.
-        if not signals.requested:
-            raise
-    finally:
-        signals.quiet()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    sys.exit(0 if signals.requested else code)
+    sys.exit(run_node(SimNode, SimNode.run, "ebrake_sim", args))
 
 
 if __name__ == "__main__":
