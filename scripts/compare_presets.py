@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ebrake_sim.runway import OFF_FAMILY
+
 SIGMA_POLICIES = ("uncertainty_aware", "kalman")
 """The policies that use the estimator's sigma."""
 PAIR_FIGURES = ("reacquire_time_high_to_low", "locked_time_high_to_low")
@@ -54,6 +56,23 @@ def _lower_share(pairs: list[tuple[float, float]]) -> tuple[int, int]:
     return lower, len(pairs)
 
 
+def _oracle_gap(
+    by: dict, preset: str, scenarios: list[str], seeds: list[int], policy: str, family: str, bound: float
+) -> str:
+    """One target line: ``policy`` within ``bound`` of oracle's stopping distance on every scenario and seed."""
+    gaps = [(by[(preset, s, policy, k)]["metrics"]["stopping_distance"]
+             / by[(preset, s, "oracle", k)]["metrics"]["stopping_distance"] - 1.0, s, k)
+            for s in scenarios for k in seeds]  # fmt: skip
+    worst = max(gaps)
+    means = {s: np.mean([g for g, x, _ in gaps if x == s]) for s in scenarios}
+    spread = f"per-scenario means {100 * min(means.values()):+.2f} to {100 * max(means.values()):+.2f} %"
+    verdict = "PASS" if worst[0] <= bound else "FAIL"
+    return (
+        f"- {policy} within {100 * bound:.0f} % of oracle on every {family} scenario and seed: **{verdict}** "
+        f"(worst {100 * worst[0]:+.2f} % on {worst[1]} seed {worst[2]}; {spread})"
+    )
+
+
 def targets(runs: list[dict], recommended: str) -> str:
     """Markdown: the targets of issue 13 per preset."""
     by = {(r["actuator"], r["scenario"], r["policy"], r["seed"]): r for r in runs}
@@ -67,14 +86,12 @@ def targets(runs: list[dict], recommended: str) -> str:
         policies = sorted({r["policy"] for r in mine})
         lines += ["", f"## `{preset}` ({len(scenarios)} scenarios x {len(seeds)} seeds: {', '.join(policies)})", ""]
         if {recommended, "oracle"} <= set(policies):
-            worst = max(
-                (np.mean([by[(preset, s, recommended, k)]["metrics"]["stopping_distance"] for k in seeds])
-                 / np.mean([by[(preset, s, "oracle", k)]["metrics"]["stopping_distance"] for k in seeds]) - 1.0, s)
-                for s in scenarios
-            )  # fmt: skip
-            verdict = "PASS" if worst[0] <= 0.01 else "FAIL"
-            lines.append(f"- {recommended} within 1 % of oracle on every scenario: "
-                         f"**{verdict}** (worst {100 * worst[0]:+.2f} % on {worst[1]})")  # fmt: skip
+            for family, members, bound in (
+                ("Table I", [x for x in scenarios if x not in OFF_FAMILY], 0.01),
+                ("off-family", [x for x in scenarios if x in OFF_FAMILY], 0.02),
+            ):
+                if members:
+                    lines.append(_oracle_gap(by, preset, members, seeds, recommended, family, bound))
         rec = [r for r in mine if r["policy"] == recommended]
         locked = [(r["scenario"], r["seed"]) for r in rec if r["metrics"]["lock_count_high_to_low"] > 0]
         lines.append(f"- no lock at any high-to-low change under {recommended}: "
