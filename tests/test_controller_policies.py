@@ -86,7 +86,9 @@ def test_uncertainty_aware_trusts_by_the_ood_score_and_is_conservative_while_fla
 
 
 def test_uncertainty_aware_releases_after_a_significant_drop_for_the_release_time():
-    p = params("uncertainty_aware", confidence_sigmas=0.0, change_sigmas=3.0, release_time=0.05)
+    p = params(
+        "uncertainty_aware", confidence_sigmas=0.0, change_sigmas=3.0, release_time=0.05, conservative_setpoint=0.06
+    )
     policy = SetpointPolicy(p)
     assert policy.choose(est(0, 0.17, 0.002), None, 0.0).setpoint == 0.17
     # A drop of 0.005 is within 3 combined sigmas (0.0085): no release.
@@ -148,3 +150,13 @@ def test_rls_policy_refuses_an_mlp_estimator_and_unknown_policies_are_refused():
         load_controller_config(policy="bayes")
     with pytest.raises(ValueError, match=r"SetpointParams.release_time must be a finite number in \[0, 1\] s"):
         params("uncertainty_aware", release_time=2.0)
+
+
+def test_default_conservative_setpoint_keeps_most_of_the_peak_friction_on_every_family_road() -> None:
+    from ebrake_controller.parameters import load_controller_config
+    from ebrake_sim.friction import ROADS
+
+    lam_c = load_controller_config(policy="uncertainty_aware").setpoint.conservative_setpoint
+    # The policy brakes at lambda_c when it does not trust the estimate: whatever the road, little friction lost.
+    for name, curve in ROADS.items():
+        assert curve.mu(lam_c) >= 0.975 * curve.peak_friction, (name, lam_c, curve.mu(lam_c) / curve.peak_friction)

@@ -8,7 +8,7 @@
     policy: mlp
     fixed_setpoint: 0.10          # 1, set point of the fixed policy
     fallback_setpoint: 0.06       # 1, used when the estimate is unusable (smallest reference lambda*, snow)
-    conservative_setpoint: 0.06   # 1, lambda_c, floor of the uncertainty_aware set point
+    conservative_setpoint: 0.12   # 1, lambda_c, floor of the uncertainty_aware set point (>= 97.9 % of mu* on dry, wet, snow)
     min_setpoint: 0.03            # 1, clip range of any set point
     max_setpoint: 0.30            # 1
     max_estimate_age: 0.05        # s, sim time since the estimate's stamp beyond which it is stale
