@@ -4,7 +4,8 @@
     .venv/bin/python scripts/campaign.py --out out/campaign_fast --actuator fast --policies mlp oracle kalman
     .venv/bin/python scripts/compare_presets.py out/campaign_fast out/campaign_medium --out out/presets
 
-Reads each folder's ``results.json`` (any mix of actuators, scenarios, seeds) and writes to
+Reads each folder's ``results.json`` (any mix of actuators, scenarios, seeds; a later folder's run
+replaces an earlier one of the same preset, scenario, policy and seed) and writes to
 ``--out`` (created; existing files of the same name are replaced, nothing else is touched):
 ``targets.md`` (the targets checked, per preset) and ``reacquire.png`` (re-acquisition and
 locked time after high-to-low changes, per scenario, policy and preset). A pair is one
@@ -32,13 +33,16 @@ TABLE_FIGURES = ("stopping_distance", "reacquire_time_high_to_low", "locked_time
 
 
 def _load(folders: list[Path]) -> list[dict]:
-    runs = []
+    """Every run of the folders; a later folder's run replaces an earlier one of the same preset, scenario,
+    policy and seed (so that one policy can be rerun, for example with another parameter, and compared)."""
+    runs: dict[tuple, dict] = {}
     for folder in folders:
         path = folder / "results.json"
         if not path.is_file():
             raise FileNotFoundError(f"{path} does not exist (run scripts/campaign.py --out {folder} first)")
-        runs += json.loads(path.read_text())["runs"]
-    return runs
+        for run in json.loads(path.read_text())["runs"]:
+            runs[(run["actuator"], run["scenario"], run["policy"], run["seed"])] = run
+    return list(runs.values())
 
 
 def _number(value: object) -> float:
