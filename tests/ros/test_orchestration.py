@@ -169,9 +169,10 @@ def test_a_recorder_killed_before_the_end_is_reported_by_topic_count_and_steps(t
     for topic in PER_STEP_TOPICS:
         held = bag[topic]["step"].astype(int)
         kept = len(held)
-        # The bag holds the roll up to its last commit before the kill, and nothing after.
+        # The bag holds the roll up to its last commit before the kill, and nothing after. Under load that may
+        # be nothing (a full-suite run killed it at step 300 inside its first commit: issue 11 item 20).
         np.testing.assert_array_equal(held, np.arange(kept), err_msg=topic)
-        assert 0 < kept < last + 1, (topic, kept)
+        assert 0 <= kept < last + 1, (topic, kept)
         loss = run.missing[topic]
         assert (loss.published, loss.missing, loss.steps) == (last + 1, last + 1 - kept, ((kept, last),)), loss
     for topic in SPARSE_TOPICS:
