@@ -96,7 +96,8 @@ def targets(runs: list[dict], recommended: str) -> str:
             ):
                 if members:
                     lines.append(_oracle_gap(by, preset, members, seeds, recommended, family, bound))
-        rec = [r for r in mine if r["policy"] == recommended]
+        # Runs whose runway has a high-to-low change (the others have no such figure).
+        rec = [r for r in mine if r["policy"] == recommended and r["metrics"]["reacquire_time_high_to_low"] is not None]
         locked = [(r["scenario"], r["seed"]) for r in rec if r["metrics"]["lock_count_high_to_low"] > 0]
         lines.append(f"- no lock at any high-to-low change under {recommended}: "
                      f"**{'PASS' if not locked else 'FAIL'}** ({len(locked)} of {len(rec)} runs lock)")  # fmt: skip
