@@ -26,6 +26,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.ensemble import EnsemblePredictor
@@ -200,6 +202,10 @@ class EstimatorPipeline:
     def latest_pair(self, wheel: int) -> tuple[float, float]:
         """Newest (slip, friction) pair of ``wheel`` in its window, (NaN, NaN) while it is empty."""
         return self._windows[wheel].newest()
+
+    def window_pairs(self, wheel: int) -> np.ndarray:
+        """The pairs in the window of ``wheel``, interleaved, oldest first: the input of its next estimate."""
+        return self._windows[wheel].array()
 
     def window_fill(self, wheel: int) -> int:
         """Valid pairs in the window of ``wheel``."""
