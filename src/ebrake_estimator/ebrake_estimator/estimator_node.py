@@ -315,8 +315,6 @@ class EstimatorNode(Node):
         msg.window_fill = self.pipeline.window_fill(est.wheel)
         msg.rejected = self.pipeline.rejected(est.wheel)
         msg.status = est.status
-        msg.ood_score = float(est.ood_score)
-        msg.out_of_distribution = bool(est.out_of_distribution)
         self._pub.publish(msg)
 
 
