@@ -67,7 +67,15 @@ def estimates(tmp_path_factory) -> ScenarioResult:
 
 @pytest.fixture(scope="module")
 def delay(tmp_path_factory) -> ScenarioResult:
-    return _run(tmp_path_factory, "delay_and_recorder")
+    result = _run(tmp_path_factory, "delay_and_recorder")
+    if result.figures["bounds"]["answered"] == 0:
+        # The bag holds no /brake_command: the recorder's reader matched the controller's writer only after the
+        # recorder was killed (a CI run: 580 steps of the simulator's topics, 0 commands). The commands sent
+        # before that match are lost to the bag (open, issue 11 items 19-20), so the run cannot show the bounds:
+        # one more run, and the figures say so.
+        result = _run(tmp_path_factory, "delay_and_recorder")
+        result.figures["rerun_after_no_recorded_command"] = True
+    return result
 
 
 def _assert_bounded(figures: dict) -> None:
