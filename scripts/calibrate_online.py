@@ -36,11 +36,12 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
 
+from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.calibration import SLIP_BAND_EDGES, Calibration, conformal_bands, fit_max_likelihood
 from ebrake_estimator.ensemble import EnsemblePredictor
 from ebrake_estimator.estimate import STATUS_DEGRADED, STATUS_OK, STATUS_STALE, STATUS_WARMING_UP
@@ -55,7 +56,7 @@ from ebrake_estimator.metrics import LOW_SLIP, coverage, gaussian_nll, rmse
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, simulate_landing
-from ebrake_sim.runway import Scenario, load_scenario, parse_scenario
+from ebrake_sim.runway import road_scenario
 from ebrake_sim.sinusoid_brake import SinusoidBrake
 
 CALIBRATION_ROADS = ("Dry", "Snow")
@@ -82,6 +83,30 @@ class RecordingPredictor(EnsemblePredictor):
         return estimate
 
 
+class RecordingPipeline(EstimatorPipeline):
+    """The estimator pipeline over a :class:`RecordingPredictor`, keeping each formed estimate with its record.
+
+    ``ticks`` holds (step, wheel, mean, MC variance, window slip, OOD score) per OK or DEGRADED estimate.
+    """
+
+    predictor: RecordingPredictor
+
+    def reset(self, seed: int) -> None:
+        super().reset(seed)
+        self.ticks: list[tuple[int, int, float, float, float, float]] = []
+
+    def update(self, measurement):
+        estimates = super().update(measurement)
+        for e in estimates:
+            if e.status in (STATUS_STALE, STATUS_WARMING_UP):
+                continue  # no window went through the predictor
+            record = self.predictor.records.pop(0)
+            if e.status in (STATUS_OK, STATUS_DEGRADED):
+                self.ticks.append((e.step, e.wheel, e.optimal_slip, record.mc_variance, record.window_slip,
+                                   e.ood_score))  # fmt: skip
+        return estimates
+
+
 @dataclass
 class Windows:
     """Formed estimates of some rolls: the online mean, MC variance, window slip, OOD score and true lambda*."""
@@ -94,21 +119,14 @@ class Windows:
 
     @classmethod
     def empty(cls) -> Windows:
-        return cls([], [], [], [], [])
+        return cls(*([] for _ in fields(cls)))
 
     def extend(self, other: Windows) -> None:
-        for name in ("mean", "mc_variance", "slip", "ood", "truth"):
-            getattr(self, name).extend(getattr(other, name))
+        for f in fields(self):
+            getattr(self, f.name).extend(getattr(other, f.name))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {name: np.asarray(getattr(self, name)) for name in ("mean", "mc_variance", "slip", "ood", "truth")}
-
-
-def _scenario(road: str) -> Scenario:
-    try:
-        return load_scenario(road)
-    except ValueError:
-        return parse_scenario({"name": road, "segments": [{"start": 0.0, "surface": road}]}, source=road)
+        return {f.name: np.asarray(getattr(self, f.name)) for f in fields(self)}
 
 
 def roll_windows(
@@ -122,40 +140,22 @@ def roll_windows(
     from ebrake_controller.parameters import load_controller_config
 
     predictor = RecordingPredictor(artifact.members, artifact.calibration, samples=500, ood=artifact.ood)
-    pipeline = EstimatorPipeline(predictor, load_aircraft(), EstimatorSettings())
-    ticks: list[tuple[int, int, float, float, float, float]] = []  # step, wheel, mean, MC variance, window slip, OOD
-
-    def keep(estimates) -> None:
-        for e in estimates:
-            if e.status in (STATUS_STALE, STATUS_WARMING_UP):
-                continue  # no window went through the predictor
-            record = predictor.records.pop(0)
-            if e.status in (STATUS_OK, STATUS_DEGRADED):
-                ticks.append((e.step, e.wheel, e.optimal_slip, record.mc_variance, record.window_slip, e.ood_score))
-
-    scenario = _scenario(road)
+    pipeline = RecordingPipeline(predictor, load_aircraft(), EstimatorSettings())
+    scenario = road_scenario(road)
     if loop == "open":
         brake = SinusoidBrake()
         pipeline.reset(seed)
 
         def law(m):
-            keep(pipeline.update(m))
+            pipeline.update(m)
             torque = brake.torque(m.time)
             return (torque, torque)
 
         landing = simulate_landing(scenario, None, law, LandingConfig(max_time=max_time), seed=seed)
     else:
-
-        class Recording(EstimatorPipeline):
-            def update(self, measurement):
-                estimates = super().update(measurement)
-                keep(estimates)
-                return estimates
-
-        recording = Recording(predictor, load_aircraft(), EstimatorSettings())
-        landing = run_closed_loop(scenario, load_controller_config(policy="mlp"), recording, seed=seed).landing
+        landing = run_closed_loop(scenario, load_controller_config(policy="mlp"), pipeline, seed=seed).landing
     out = Windows.empty()
-    for step, wheel, mean, mc_variance, slip, ood in ticks:
+    for step, wheel, mean, mc_variance, slip, ood in pipeline.ticks:
         out.mean.append(mean)
         out.mc_variance.append(mc_variance)
         out.slip.append(slip)
@@ -181,22 +181,30 @@ def populated_edges(slip: np.ndarray, edges: tuple[float, ...], minimum: int) ->
     return tuple(kept)
 
 
+FIGURES = ("rmse", "bias", "coverage_95", "coverage_68", "mean_sigma", "nll", "flagged")
+
+
+def _band_figures(mean: np.ndarray, sigma: np.ndarray, truth: np.ndarray, ood: np.ndarray) -> dict[str, float]:
+    """The ``FIGURES`` of some (at least one) estimates: slip units, coverages and flagged share as fractions."""
+    return {
+        "rmse": rmse(mean, truth),
+        "bias": float(np.mean(mean - truth)),
+        "coverage_95": coverage(mean, sigma, truth, 0.95),
+        "coverage_68": coverage(mean, sigma, truth, 0.68),
+        "mean_sigma": float(np.mean(sigma)),
+        "nll": gaussian_nll(mean, sigma, truth),
+        "flagged": float(np.mean(ood >= 1.0)),
+    }
+
+
 def _scores(calibration: Calibration, w: dict[str, np.ndarray]) -> dict[str, object]:
     sigma = calibration.std(w["mc_variance"], w["slip"])
     out: dict[str, object] = {}
     for band, sel in (("all", np.ones(w["mean"].size, bool)), ("low", w["slip"] < LOW_SLIP),
                       ("high", w["slip"] >= LOW_SLIP)):  # fmt: skip
-        m, s, t = w["mean"][sel], sigma[sel], w["truth"][sel]
-        out[band] = {
-            "n": int(sel.sum()),
-            "rmse": rmse(m, t) if sel.any() else None,
-            "bias": float(np.mean(m - t)) if sel.any() else None,
-            "coverage_95": coverage(m, s, t, 0.95) if sel.any() else None,
-            "coverage_68": coverage(m, s, t, 0.68) if sel.any() else None,
-            "mean_sigma": float(np.mean(s)) if sel.any() else None,
-            "nll": gaussian_nll(m, s, t) if sel.any() else None,
-            "flagged": float(np.mean(w["ood"][sel] >= 1.0)) if sel.any() else None,
-        }
+        m, s, t, ood = w["mean"][sel], sigma[sel], w["truth"][sel], w["ood"][sel]
+        # A band without windows has no figures (null in metrics.json, "-" in the report).
+        out[band] = {"n": int(sel.sum()), **(_band_figures(m, s, t, ood) if sel.any() else dict.fromkeys(FIGURES))}
     return out
 
 
@@ -264,7 +272,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.out.exists() and any(args.out.iterdir()):
         parser.error(f"--out {args.out} is not empty: choose a new folder (earlier results are never replaced)")
-    artifact = load_estimator_artifact(args.estimator)
+    try:
+        artifact = load_estimator_artifact(args.estimator)
+    except ArtifactError as exc:
+        parser.error(str(exc))
     started = time.monotonic()
     fit = Windows.empty()
     for road in CALIBRATION_ROADS:

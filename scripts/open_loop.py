@@ -212,14 +212,15 @@ class OpenLoopBrake(Node):
             self.first_step_wall = time.monotonic()
         # A newer step replaces an unanswered one: the simulator has moved on and would ignore it.
         self._pending = wheels
-        self._answer_if_ready()
+        self.answer_if_ready()
 
     def _on_estimate(self, estimate: FrictionEstimate) -> None:
         wheel = estimate.wheel
         self._newest_tick[wheel] = max(self._newest_tick[wheel], estimate.step)
-        self._answer_if_ready()
+        self.answer_if_ready()
 
-    def _answer_if_ready(self) -> None:
+    def answer_if_ready(self) -> None:
+        """Answer the pending step once its estimates are in and every /brake_command reader has matched."""
         wheels = self._pending
         if wheels is None or min(self._newest_tick) < wheels.step - wheels.step % self._decimation:
             return
@@ -236,10 +237,6 @@ class OpenLoopBrake(Node):
         msg.torque[0] = msg.torque[1] = torque
         self._pub.publish(msg)
         self.answered += 1
-
-    def answer_if_matched(self) -> None:
-        """Answer a step held back until every /brake_command reader matched (no callback comes for that)."""
-        self._answer_if_ready()
 
     def start_commanding(self) -> None:
         """Create /brake_command; call once /wheel_states is matched, since the simulator starts on this publisher."""
@@ -350,7 +347,7 @@ def _run(
             _check_alive(group)
             next_check = now + CHECK_PERIOD_S
         node.waiter.spin_once(0.05)
-        node.answer_if_matched()
+        node.answer_if_ready()  # a step held back for the match gets no callback
     end_wall = time.monotonic()
     if sim.returncode != 0:
         raise NodeFailedError("sim", f"exited with status {sim.returncode}", sim.log_tail())

@@ -19,14 +19,7 @@ import numpy as np
 from ebrake_estimator.estimate import STATUS_DEGRADED, STATUS_OK
 from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
 from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.runway import Scenario, load_scenario, parse_scenario
-
-
-def _scenario(road: str) -> Scenario:
-    try:
-        return load_scenario(road)
-    except ValueError:
-        return parse_scenario({"name": road, "segments": [{"start": 0.0, "surface": road}]}, source=road)
+from ebrake_sim.runway import road_scenario
 
 
 class SpanRecorder(EstimatorPipeline):
@@ -55,7 +48,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.seed < 0:
         parser.error(f"--seed must be >= 0, got {args.seed}")
-    scenarios = [_scenario(road) for road in args.roads]  # a bad name fails here, before any landing
+    try:
+        scenarios = [road_scenario(road) for road in args.roads]  # a bad name fails here, before any landing
+    except ValueError as exc:
+        parser.error(str(exc))
     from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
 

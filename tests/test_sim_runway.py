@@ -165,3 +165,15 @@ def test_off_family_scenarios_load_with_their_laws(name):
         assert {"cobblestone_wet", "concrete_dry", "ice"} <= used and laws == {"Burckhardt"}
     if name == "OffLaws":
         assert {"Pacejka", "Kiencke"} <= laws
+
+
+def test_road_scenario_takes_a_shipped_scenario_or_one_named_surface_under_both_wheels() -> None:
+    from ebrake_sim.friction import TABLE_ROADS
+    from ebrake_sim.runway import road_scenario
+
+    assert road_scenario("DSW") == load_scenario("DSW")
+    single = road_scenario("cobblestone_wet")
+    assert [seg.surfaces for seg in single.segments] == [("cobblestone_wet", "cobblestone_wet")]
+    assert single.curves["cobblestone_wet"] == TABLE_ROADS["cobblestone_wet"]
+    with pytest.raises(ValueError, match="gravel"):
+        road_scenario("gravel")

@@ -177,6 +177,20 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return parse_scenario(read_yaml(path, "scenario"), str(path))
 
 
+def road_scenario(name: str) -> Scenario:
+    """A shipped scenario by name, else a runway of the named surface (``NAMED_SURFACES``) under both wheels.
+
+    Raises
+    ------
+    ValueError
+        A name that is neither a shipped scenario nor a named surface.
+    """
+    try:
+        return load_scenario(name)
+    except ValueError:
+        return parse_scenario({"name": name, "segments": [{"start": 0.0, "surface": name}]}, source=name)
+
+
 _TOP_KEYS = {"name", "description", "surfaces", "segments", "actuator"}
 _SEGMENT_KEYS = {"start", "surface", "left", "right"}
 
