@@ -13,7 +13,7 @@
     lockstep_timeout: 0.0      # lockstep: 0 waits for each command (deterministic); > 0 (fault injection) holds after it, s
     stall_timeout: 20.0        # lockstep: wall time without the step's command after which the run fails (stalled), s
     start_timeout: 30.0        # wall-time bound of the wait for controller and listeners before step 0, s
-    end_ack_timeout: 5.0       # end of the roll: wall-time bound of the wait until every reliable subscriber acknowledged it, s
+    end_ack_timeout: 10.0      # end of the roll: wall-time bound of the wait until every reliable subscriber acknowledged it, s
     min_subscribers: 1         # subscribers on /wheel_states and /ground_speed to wait for before step 0, 1
     min_topic_subscribers: ""  # further topic=count pairs to wait for before step 0 (run_graph: /sim_status=2,/ground_truth=1)
     session: 0                 # sender id of the paired controller: only a /brake_command carrying it is applied, 1

@@ -126,10 +126,11 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "stall_timeout": (20.0, ParameterDescriptor(
         description="lockstep: wall time without the step's command after which the run fails as stalled, s",
         floating_point_range=_float_range(0.1, 3600.0))),
-    "end_ack_timeout": (5.0, ParameterDescriptor(
+    "end_ack_timeout": (10.0, ParameterDescriptor(
         description="wall-time bound of the wait, at the end of the roll, until every reliable subscriber of every"
                     " topic has acknowledged the whole roll (a reader briefly behind still gets it; what is not"
-                    " acknowledged by then is named in the log), s",
+                    " acknowledged by then is named in the log), s; a reader's losses are resent only after the"
+                    " writer's next heartbeat (every 3 s), so keep it above 3 s plus the longest pause of a reader",
         floating_point_range=_float_range(0.0, 60.0))),
     "start_timeout": (30.0, ParameterDescriptor(
         description="wall-time bound of the wait for the controller and the listeners before step 0, s",
@@ -511,7 +512,10 @@ class SimNode(Node):
 
         A subscriber briefly behind would otherwise lose the end of the roll when the process exits: what
         its reader has not acknowledged is resent from this process's writer histories, and only while it
-        lives. What is still unacknowledged after ``end_ack_timeout`` (wall s) is named in the log.
+        lives. A reader whose shared-memory port overflowed (paused, in a long commit) learns what it
+        lost only from the writer's next periodic heartbeat (Fast DDS: every 3 s), hence a default above
+        3 s plus such a pause. What is still unacknowledged after ``end_ack_timeout`` (wall s) is named in
+        the log.
         """
         deadline = time.monotonic() + self._end_ack_timeout
         late = []
