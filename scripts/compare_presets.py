@@ -25,8 +25,9 @@ import numpy as np
 
 from ebrake_sim.runway import OFF_FAMILY
 
-SIGMA_POLICIES = ("uncertainty_aware", "kalman")
-"""The policies that use the estimator's sigma."""
+CHALLENGERS = ("uncertainty_aware", "kalman", "probe")
+"""The policies compared with mlp pair by pair: the two that use the estimator's sigma, and the probe (the
+tire's answer to a dither, judged against its own noise)."""
 PAIR_FIGURES = ("reacquire_time_high_to_low", "locked_time_high_to_low")
 TABLE_FIGURES = ("stopping_distance", "reacquire_time_high_to_low", "locked_time_high_to_low", "lock_count_high_to_low",
                  "second_peak_high_to_low", "friction_ratio_high_to_low")  # fmt: skip
@@ -105,7 +106,7 @@ def targets(runs: list[dict], recommended: str) -> str:
         longest = max((_number(r["metrics"]["longest_lock_at_speed"]) for r in mine), default=math.nan)
         lines.append(f"- no wheel locked > 300 ms above 10 m/s (every policy): **{'PASS' if not unsafe else 'FAIL'}** "
                      f"(longest {longest * 1e3:.0f} ms)")  # fmt: skip
-        for policy in [p for p in (*SIGMA_POLICIES, "oracle") if p in policies and "mlp" in policies]:
+        for policy in [p for p in (*CHALLENGERS, "oracle") if p in policies and "mlp" in policies]:
             keys = [(s, k) for s in scenarios for k in seeds
                     if by[(preset, s, "mlp", k)]["metrics"]["reacquire_time_high_to_low"] is not None]  # fmt: skip
             parts = []

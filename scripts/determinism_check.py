@@ -1,9 +1,10 @@
 """Graph runs of one landing, some under competing CPU load, each against the in-process loop to the last bit.
 
-Runs the landing (lockstep, 1 kHz, S = 500, mlp) ``--runs`` times through the graph without the recorder, the
-last ``--loaded`` of them while ``--busy`` processes spin on the CPU, and compares every graph stopping distance
-and stopping time with the in-process loop's (same seed, same machine: bit equality is meaningful here). Prints
-one line per run and a JSON summary; exits 1 if any run differs or fails (a failed run is reported, not compared).
+Runs the landing (lockstep, 1 kHz, S = 500, ``--policy``, default mlp) ``--runs`` times through the graph without
+the recorder, the last ``--loaded`` of them while ``--busy`` processes spin on the CPU, and compares every graph
+stopping distance and stopping time with the in-process loop's (same seed, same machine: bit equality is meaningful
+here). Prints one line per run and a JSON summary; exits 1 if any run differs or fails (a failed run is reported,
+not compared).
 
 Example::
 
@@ -30,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="DSW", help="scenario name or YAML path")
     parser.add_argument("--seed", type=int, default=0, help="seed of noise and MC dropout, >= 0")
+    parser.add_argument("--policy", default="mlp", choices=("mlp", "uncertainty_aware", "kalman", "probe"),
+                        help="set-point policy (one that reads the MLP estimator)")  # fmt: skip
     parser.add_argument("--runs", type=int, default=20, help="graph runs, >= 1")
     parser.add_argument("--loaded", type=int, default=10, help="how many of them run under competing load")
     parser.add_argument("--busy", type=int, default=2, help="busy processes competing during a loaded run, >= 1")
@@ -44,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
-    local = run_closed_loop(args.scenario, load_controller_config(policy="mlp"), pipeline, seed=args.seed).landing
+    local = run_closed_loop(args.scenario, load_controller_config(policy=args.policy), pipeline, seed=args.seed).landing
     reference = (local.stopping_distance, local.stopping_time)
     print(f"in-process: stopping distance {reference[0]!r} m, time {reference[1]!r} s", flush=True)
     rows = []
@@ -58,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
                     args.scenario,
                     Path(out),
                     seed=args.seed,
+                    policy=args.policy,
                     record=False,
                     sim_params={"start_timeout": 120.0},  # start-up under load is slow; the roll is what is checked
                     startup_timeout=120.0,
@@ -92,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     summary = {
         "scenario": args.scenario,
         "seed": args.seed,
+        "policy": args.policy,
         "in_process_stopping_distance_m": reference[0],
         "runs": len(rows),
         "loaded_runs": sum(r["loaded"] for r in rows),

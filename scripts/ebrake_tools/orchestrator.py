@@ -39,7 +39,7 @@ from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
 from ebrake_tools.processes import NodeGroup, NodeProcess
 from ebrake_tools.recorder import recorder_process
 
-POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman", "rls")
+POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman", "rls", "probe")
 """The controller's policies the graph runs (``rls`` starts the estimator node with ``kind: rls``)."""
 MODES = ("lockstep", "wall_clock")
 GRAPH_TOPICS = (

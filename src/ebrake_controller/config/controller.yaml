@@ -4,7 +4,7 @@
 # Units and the reasoning behind each value: docs/controller.md.
 /**:
   ros__parameters:
-    # Set-point policy: mlp | oracle | fixed | uncertainty_aware | kalman | rls (oracle: evaluation only).
+    # Set-point policy: mlp | oracle | fixed | uncertainty_aware | kalman | rls | probe (oracle: evaluation only).
     policy: mlp
     fixed_setpoint: 0.10          # 1, set point of the fixed policy
     fallback_setpoint: 0.06       # 1, used when the estimate is unusable (smallest reference lambda*, snow)
@@ -17,6 +17,14 @@
     release_time: 0.0             # s, uncertainty_aware holds <= lambda_c this long after a detected drop (0: off)
     kalman_process_std: 0.0005    # 1, kalman: random-walk step sqrt(q) per estimate
     kalman_reset_sigmas: 3.0      # 1, kalman: restart at the estimate when |innovation| > g sqrt(S)
+    probe:                        # the probe policy's dither of the set point (docs/controller.md, "Probe")
+      amplitude: 0.06             # 1, +- this fraction of the base set point
+      half_period: 0.05           # s, between two switches of the dither
+      settle: 0.5                 # 1, fraction of each half left out of the averages (slip and actuator following)
+      step: 0.04                  # 1, offset change per significant slope, fraction of the base set point
+      max_offset: 0.1             # 1, bound of |offset|, in slip
+      significance: 3.0           # 1, z a torque difference must exceed to move the offset
+      jump: 0.02                  # 1, a base set-point change beyond this clears the offset (new surface)
     sliding_mode:
       reaching_gain: 20.0         # 1/s, k of s' = -k sat(s / phi)
       boundary_layer: 0.10        # 1, phi; k / phi = 200 1/s is the loop bandwidth

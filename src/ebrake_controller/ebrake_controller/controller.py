@@ -8,8 +8,9 @@ Per wheel and per step, :meth:`Controller.command`
    an aircraft anti-skid does when a wheel-speed channel fails; it takes over again by
    itself on the first valid sample;
 2. below ``min_speed`` (slip ill-defined) passes the pilot's demand through (MODE_PILOT);
-3. otherwise takes the set point from the policy (MODE_REGULATING) or, if the policy's
-   is unusable, the fallback set point (MODE_FALLBACK), and runs the sliding mode law;
+3. otherwise takes the set point from the policy (MODE_REGULATING; the ``probe`` policy adds
+   its dither and offset, :mod:`ebrake_controller.slope_probe`) or, if the policy's is
+   unusable, the fallback set point (MODE_FALLBACK), and runs the sliding mode law;
 4. limits the torque to [0, min(pilot demand, actuator max_torque)]: anti-skid only ever
    reduces the pilot's demand. A non-finite law output (cannot happen for valid inputs)
    would release the wheel rather than reach the actuator.
@@ -22,12 +23,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from ebrake_controller.friction_observer import TireTorqueObserver
 from ebrake_controller.interfaces import (
     MODE_NAMES,
     MODE_PILOT,
+    MODE_REGULATING,
     MODE_RELEASED,
     WHEELS,
     CommandOut,
@@ -37,6 +39,7 @@ from ebrake_controller.interfaces import (
 from ebrake_controller.pilot import PilotDemand
 from ebrake_controller.setpoint import SetpointParams, SetpointPolicy
 from ebrake_controller.sliding_mode import SlidingModeGains, SlidingModeLaw
+from ebrake_controller.slope_probe import ProbeParams, SlopeProbe
 from ebrake_sim.actuator import ActuatorParams
 from ebrake_sim.aircraft import AircraftParams
 
@@ -73,6 +76,8 @@ class ControllerConfig:
         is held by the brake, whose reaction torque is then only a bound on r F_x, so
         r F_x = T_b + J w' no longer holds; the tire torque estimate is taken as 0 (its
         lower bound), which commands a full release until the wheel spins up.
+    probe : ProbeParams
+        Dither and decision settings of the ``probe`` policy (unused by the others).
     """
 
     gains: SlidingModeGains
@@ -82,9 +87,16 @@ class ControllerConfig:
     min_speed: float
     measurement_timeout: float
     lock_slip: float
+    probe: ProbeParams = field(default_factory=ProbeParams)
 
     def __post_init__(self) -> None:
-        for name, cls in (("gains", SlidingModeGains), ("setpoint", SetpointParams), ("pilot", PilotDemand)):
+        classes = (
+            ("gains", SlidingModeGains),
+            ("setpoint", SetpointParams),
+            ("pilot", PilotDemand),
+            ("probe", ProbeParams),
+        )
+        for name, cls in classes:
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(
                     f"ControllerConfig.{name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}"
@@ -137,6 +149,7 @@ class Controller:
         self.aircraft = aircraft
         self.actuator = actuator
         self.policy = SetpointPolicy(config.setpoint)
+        self.probe = SlopeProbe(config.probe) if config.setpoint.policy == "probe" else None
         self._r = aircraft.wheel_radius
         self._inv_mass = 1.0 / aircraft.mass
         self._wheels = [
@@ -152,12 +165,14 @@ class Controller:
 
         The laws take the new gains (their integrators are cleared when the integral gain
         changes, as sigma means k_i-weighted error); the observers restart if their time
-        constant or gap limit changes; latest estimates and last commands are kept.
+        constant or gap limit changes; the ``probe`` policy's dither restarts with no offset;
+        latest estimates and last commands are kept.
         """
         if not isinstance(config, ControllerConfig):
             raise ValueError(f"config must be a ControllerConfig, got {type(config).__name__}")
         old, self.config = self.config, config
         self.policy = SetpointPolicy(config.setpoint)
+        self.probe = SlopeProbe(config.probe) if config.setpoint.policy == "probe" else None
         new_observer = (config.observer_time_constant, config.measurement_timeout) != (
             old.observer_time_constant,
             old.measurement_timeout,
@@ -242,6 +257,8 @@ class Controller:
         sliding = [math.nan, math.nan]
         limiting = [False, False]
         for i, wheel in enumerate(self._wheels):
+            if self.probe is not None and not (valid[i] and speed >= cfg.min_speed):
+                self.probe.stop(i)
             if not valid[i]:
                 self._lost(wheel, measurement, i, speed_ok, now, cap)
             elif speed < cfg.min_speed:
@@ -253,7 +270,13 @@ class Controller:
                 slip = slips[i]
                 truth = None if true_optimal_slip is None else true_optimal_slip[i]
                 decision = self.policy.choose(wheel.estimate, truth, m_time, i)
-                out = wheel.law.evaluate(slip, speed, decision.setpoint, tire[i], accel)
+                setpoint = decision.setpoint
+                if self.probe is not None:
+                    if decision.mode == MODE_REGULATING and slip < cfg.lock_slip:
+                        setpoint = self.policy.clip(self.probe.setpoint(i, m_time, setpoint, slip, tire[i]))
+                    else:
+                        self.probe.stop(i)
+                out = wheel.law.evaluate(slip, speed, setpoint, tire[i], accel)
                 if not math.isfinite(out.torque):
                     wheel.law.reset()
                     wheel.torque, wheel.mode, wheel.reason = cap, MODE_RELEASED, "law output not finite"
@@ -265,7 +288,7 @@ class Controller:
                     limiting[i] = torque < cap
                     wheel.torque = cap if torque > cap else (torque if torque > 0.0 else 0.0)
                     wheel.mode, wheel.reason = decision.mode, decision.reason
-                    setpoints[i] = decision.setpoint
+                    setpoints[i] = setpoint
                     sliding[i] = out.sliding
             # The hold of a lost wheel is re-limited: the pilot may have eased off since.
             torques[i] = min(max(wheel.torque, 0.0), cap)

@@ -21,6 +21,7 @@ from ebrake_controller.controller import ControllerConfig
 from ebrake_controller.pilot import PilotDemand
 from ebrake_controller.setpoint import POLICIES, SetpointParams
 from ebrake_controller.sliding_mode import MAX_INTEGRAL_GAIN, MAX_REACHING_GAIN, SlidingModeGains
+from ebrake_controller.slope_probe import ProbeParams
 
 PACKAGE = "ebrake_controller"
 FILE_NAME = "controller.yaml"
@@ -97,13 +98,23 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "min_speed": ParameterSpec("m/s", "anti-skid cut-out speed", 0.0, 100.0),
     "measurement_timeout": ParameterSpec("s", "hold on missing data before release to the pilot's demand", 0.0, 1.0),
     "lock_slip": ParameterSpec("1", "measured slip from which a wheel counts as locked", 0.5, 1.0),
+    "probe.amplitude": ParameterSpec("1", "probe policy: dither amplitude, fraction of the base set point", 0.0, 0.5),
+    "probe.half_period": ParameterSpec("s", "probe policy: time between two switches of the dither", 0.0, 1.0),
+    "probe.settle": ParameterSpec("1", "probe policy: fraction of each half left out of the averages", 0.0, 0.9),
+    "probe.step": ParameterSpec("1", "probe policy: offset change per significant slope (of the base)", 0.0, 0.5),
+    "probe.max_offset": ParameterSpec("1", "probe policy: bound of the offset's magnitude, in slip", 0.0, 0.3),
+    "probe.significance": ParameterSpec(
+        "1", "probe policy: z a torque difference must exceed (in standard errors) to move the offset", 0.0, 20.0
+    ),
+    "probe.jump": ParameterSpec("1", "probe policy: base set-point change that clears the offset", 0.0, 1.0),
     "pilot.torque": ParameterSpec("N m", "pilot's brake torque demand per wheel after the ramp", 0.0, math.inf),
     "pilot.delay": ParameterSpec("s", "time after touchdown before the pilot brakes", 0.0, math.inf),
     "pilot.ramp_time": ParameterSpec("s", "time for the demand to ramp from 0 to pilot.torque", 0.0, math.inf),
 }
 """Every controller parameter. The ranges are those of the dataclasses' checks (``SetpointParams``,
-``SlidingModeGains``, ``PilotDemand``, ``ControllerConfig``) closed at both ends; the set points' mutual order
-is checked by ``SetpointParams`` alone. tests/test_controller_config.py holds each range to the checks."""
+``SlidingModeGains``, ``PilotDemand``, ``ProbeParams``, ``ControllerConfig``) closed at both ends; the set
+points' mutual order is checked by ``SetpointParams`` alone. tests/test_controller_config.py holds each range to
+the checks."""
 
 _SETPOINT_FIELDS = (
     "policy",
@@ -119,6 +130,7 @@ _SETPOINT_FIELDS = (
     "kalman_process_std",
     "kalman_reset_sigmas",
 )
+_PROBE_FIELDS = ("amplitude", "half_period", "settle", "step", "max_offset", "significance", "jump")
 
 
 def flatten(section: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -162,7 +174,9 @@ def config_from_parameters(values: Mapping[str, Any]) -> ControllerConfig:
         delay=_number(values, "pilot.delay"),
         ramp_time=_number(values, "pilot.ramp_time"),
     )
+    probe = ProbeParams(**{name: _number(values, f"probe.{name}") for name in _PROBE_FIELDS})
     return ControllerConfig(
+        probe=probe,
         gains=gains,
         setpoint=setpoint,
         pilot=pilot,

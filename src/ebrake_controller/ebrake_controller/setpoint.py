@@ -25,6 +25,10 @@ Policies (``SetpointParams.policy``):
 ``rls``
     The plain estimate, as ``mlp``, of the model-based recursive-least-squares estimator
     (estimator kind ``rls``): the baseline set-point source.
+``probe``
+    The ``mlp`` estimate, to which the controller adds a square dither and an offset that
+    moves only where the tire's answer to the dither says, beyond its own noise, that the
+    friction still rises or already falls there (:mod:`ebrake_controller.slope_probe`).
 
 Rationale and measurements of each in docs/controller.md.
 
@@ -42,10 +46,10 @@ from dataclasses import dataclass
 from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, USABLE_STATUSES, SlipEstimate
 from ebrake_controller.kalman import RandomWalkKalman
 
-POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman", "rls")
-ESTIMATE_POLICIES = ("mlp", "uncertainty_aware", "kalman", "rls")
+POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman", "rls", "probe")
+ESTIMATE_POLICIES = ("mlp", "uncertainty_aware", "kalman", "rls", "probe")
 """The policies whose set point comes from the estimator (they need its estimates)."""
-ESTIMATOR_KIND = {"mlp": "mlp", "uncertainty_aware": "mlp", "kalman": "mlp", "rls": "rls"}
+ESTIMATOR_KIND = {"mlp": "mlp", "uncertainty_aware": "mlp", "kalman": "mlp", "rls": "rls", "probe": "mlp"}
 """The estimator kind each estimate policy reads (the sigma-using ones need the MC-dropout MLP)."""
 STATUS_NAMES = {0: "WARMING_UP", 1: "OK", 2: "DEGRADED", 3: "STALE", 4: "INVALID"}
 TIME_TOLERANCE = 1e-6
@@ -208,7 +212,8 @@ class SetpointPolicy:
         q = params.kalman_process_std**2
         self._tracks = [_Track(RandomWalkKalman(q, params.kalman_reset_sigmas)) for _ in range(2)]
 
-    def _clip(self, value: float) -> float:
+    def clip(self, value: float) -> float:
+        """``value`` clipped to [min_setpoint, max_setpoint], 1."""
         p = self.params
         return min(max(value, p.min_setpoint), p.max_setpoint)
 
@@ -240,13 +245,13 @@ class SetpointPolicy:
         if p.policy == "oracle":
             if true_optimal_slip is None or not (_real(true_optimal_slip) and 0.0 < true_optimal_slip < 1.0):
                 return self._fallback(f"oracle: no usable ground truth ({true_optimal_slip!r})")
-            return SetpointDecision(self._clip(true_optimal_slip), MODE_REGULATING, "oracle (ground truth)")
+            return SetpointDecision(self.clip(true_optimal_slip), MODE_REGULATING, "oracle (ground truth)")
         track = self._tracks[1 if wheel == 1 else 0]
         problem = estimate_problem(estimate, now, p.max_estimate_age)
         if problem is not None or estimate is None:
             return self._fallback(problem or "no estimate received", track)
-        if p.policy in ("mlp", "rls"):
-            return SetpointDecision(self._clip(estimate.optimal_slip), MODE_REGULATING, f"{p.policy} estimate")
+        if p.policy in ("mlp", "rls", "probe"):
+            return SetpointDecision(self.clip(estimate.optimal_slip), MODE_REGULATING, f"{p.policy} estimate")
         sigma = estimate.sigma
         if not (_real(sigma) and sigma >= 0.0 and math.isfinite(sigma * sigma)):
             return self._fallback(f"estimate sigma {sigma!r} not a finite number >= 0", track)
@@ -256,7 +261,7 @@ class SetpointPolicy:
             if new:
                 track.step = estimate.step
                 track.value = track.kalman.update(lam, sigma * sigma)
-            return SetpointDecision(self._clip(track.value), MODE_REGULATING, "kalman-filtered estimate")
+            return SetpointDecision(self.clip(track.value), MODE_REGULATING, "kalman-filtered estimate")
         if new:
             if track.previous is not None:
                 lam_p, sigma_p = track.previous
@@ -273,4 +278,4 @@ class SetpointPolicy:
             reason = "uncertainty-aware: out of distribution, lambda_c" if trust == 0.0 else "uncertainty-aware bound"
         if now < track.release_until:
             target, reason = min(target, lam_c), "uncertainty-aware: release after a detected drop"
-        return SetpointDecision(self._clip(target), MODE_REGULATING, reason)
+        return SetpointDecision(self.clip(target), MODE_REGULATING, reason)
