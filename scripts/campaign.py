@@ -235,9 +235,11 @@ def plot(runs: list[dict], scenarios: list[str], out: Path, columns: list[str], 
 
     traces = out / "traces"
     traces.mkdir(parents=True, exist_ok=True)
-    shown = [c for c in ("oracle", "mlp", "uncertainty_aware") if c in columns]
+    shown = [c for c in ("oracle", "mlp", "uncertainty_aware", "probe") if c in columns]
     for scenario in scenarios:
-        fig, axes = plt.subplots(len(shown) + 1, 1, figsize=(9, 2.4 * (len(shown) + 1)), sharex=True)
+        # squeeze=False: with no policy shown the figure is the sigma axes alone, still indexable.
+        fig, grid = plt.subplots(len(shown) + 1, 1, figsize=(9, 2.4 * (len(shown) + 1)), sharex=True, squeeze=False)
+        axes = grid[:, 0]
         for ax, policy in zip(axes, shown, strict=False):
             run = next(
                 (r for r in runs if r["scenario"] == scenario and r["policy"] == policy and r["seed"] == seed), None
@@ -366,14 +368,6 @@ def main(argv: list[str] | None = None) -> int:
             f"model {model} (sha256 {digest}...); estimator every {settings.decimation} steps, S = {settings.samples}"
         )
     args.out.mkdir(parents=True, exist_ok=True)
-    columns = [p for p in policies if p != "fixed"] + fixed_names
-    sections = []
-    for actuator in args.actuator:
-        mine = [r for r in runs if r["actuator"] == actuator]
-        text = summarize(mine, args.scenarios, policies, fixed_names, args.seeds, notes)
-        sections.append(text.replace("# Closed-loop campaign", f"# Closed-loop campaign, actuator `{actuator}`", 1))
-        plot(mine, args.scenarios, args.out / actuator, columns, args.seeds[0])
-    (args.out / "summary.md").write_text("\n".join(sections))
     payload = {
         "settings": {
             "seeds": args.seeds,
@@ -387,7 +381,16 @@ def main(argv: list[str] | None = None) -> int:
         },  # fmt: skip
         "runs": [{k: v for k, v in r.items() if k != "trace"} for r in runs],
     }
+    # The results first: a failing plot must not lose the runs.
     (args.out / "results.json").write_text(json.dumps(strict_json(payload), indent=1, allow_nan=False))
+    columns = [p for p in policies if p != "fixed"] + fixed_names
+    sections = []
+    for actuator in args.actuator:
+        mine = [r for r in runs if r["actuator"] == actuator]
+        text = summarize(mine, args.scenarios, policies, fixed_names, args.seeds, notes)
+        sections.append(text.replace("# Closed-loop campaign", f"# Closed-loop campaign, actuator `{actuator}`", 1))
+        plot(mine, args.scenarios, args.out / actuator, columns, args.seeds[0])
+    (args.out / "summary.md").write_text("\n".join(sections))
     print((args.out / "summary.md").read_text())
     print(f"wrote {args.out}/summary.md, results.json, and per actuator <actuator>/stopping_distance.png, traces/")
     return 0

@@ -37,16 +37,17 @@ def _roll(probe: SlopeProbe, base: float, mu, seconds: float, seed: int, drift: 
     return base + probe.offset(0), moves
 
 
-@pytest.mark.parametrize("road", ["asphalt_wet", "cobblestone_wet", "snow"])
+@pytest.mark.parametrize("road", ["asphalt_dry", "asphalt_wet", "cobblestone_wet", "snow"])
 @pytest.mark.parametrize("start", [-0.35, 0.35])
 def test_the_offset_brings_a_wrong_base_to_the_closed_form_peak(road, start):
-    """From a base 35 % below or above lambda* = ln(b1 b2 / b3) / b2, the set point ends within 2 steps of it."""
+    """From a base 35 % below or above lambda* = ln(b1 b2 / b3) / b2, the set point ends where the curve gives at
+    least 99.8 % of mu* and at least three quarters of the friction the wrong base lost is regained."""
     curve = TABLE_ROADS[road]
     peak = math.log(curve.b1 * curve.b2 / curve.b3) / curve.b2
     base = peak * (1.0 + start)
-    params = ProbeParams()
-    found, _ = _roll(SlopeProbe(params), base, curve.mu, seconds=10.0, seed=1)
-    assert abs(found - peak) <= 2.0 * params.step * base, (road, peak, base, found)
+    found, moves = _roll(SlopeProbe(ProbeParams()), base, curve.mu, seconds=10.0, seed=1)
+    ratio, start_ratio = curve.mu(found) / curve.mu(peak), curve.mu(base) / curve.mu(peak)
+    assert moves > 0 and ratio >= 0.998 and 1.0 - ratio <= 0.25 * (1.0 - start_ratio), (road, peak, base, found)
 
 
 def test_a_flat_curve_leaves_the_offset_near_zero():
@@ -57,8 +58,8 @@ def test_a_flat_curve_leaves_the_offset_near_zero():
 
 
 def test_a_linear_drift_of_the_torque_is_not_taken_for_a_slope():
-    """A torque ramp of 2 kN m/s on a flat curve, 100 N m per half (12 standard errors of a half's mean): the
-    three-half contrast cancels it, where comparing two halves would move the offset at every comparison."""
+    """A torque ramp of 2 kN m/s on a flat curve, 100 N m per half (12 standard errors of a half's mean): the fit's
+    time term takes it up, where comparing two successive halves would move the offset at every comparison."""
     probe = SlopeProbe(ProbeParams())
     _, moves = _roll(probe, 0.1, lambda slip: 0.8, seconds=5.0, seed=3, drift=2000.0)
     assert moves <= 1, moves

@@ -19,9 +19,9 @@
     kalman_reset_sigmas: 3.0      # 1, kalman: restart at the estimate when |innovation| > g sqrt(S)
     probe:                        # the probe policy's dither of the set point (docs/controller.md, "Probe")
       amplitude: 0.06             # 1, +- this fraction of the base set point
-      half_period: 0.05           # s, between two switches of the dither
+      half_period: 0.08           # s, between two switches of the dither
       settle: 0.5                 # 1, fraction of each half left out of the averages (slip and actuator following)
-      step: 0.04                  # 1, offset change per significant slope, fraction of the base set point
+      step: 0.06                  # 1, offset change per significant slope, fraction of the base set point
       max_offset: 0.1             # 1, bound of |offset|, in slip
       significance: 3.0           # 1, z a torque difference must exceed to move the offset
       jump: 0.02                  # 1, a base set-point change beyond this clears the offset (new surface)

@@ -9,29 +9,28 @@ against it. The probe makes the tire answer the one question the set point needs
 still rising here, or already falling?
 
 Per wheel it adds +-``amplitude`` lambda_b to the base set point lambda_b, switching every
-``half_period``. Over each half, after its first ``settle`` fraction (the slip and the actuator
-following), it averages the measured slip and the tire torque r F^_x of the observer (the load
-F_z changes little within a period, so torque stands for friction). Each completed half is
-compared with the mean of the two halves around it, which cancels a linear drift of speed and
-load:
+``half_period``. From each half, after its first ``settle`` fraction (the slip and the actuator
+following), it keeps the samples of measured slip lambda and of the tire torque T = r F^_x of the
+observer (the load F_z changes little within a few halves, so torque stands for friction). Over
+the last three halves it fits, by least squares,
 
 .. math::
 
-    \Delta T = T_{mid} - (T_{before} + T_{after}) / 2, \qquad
-    \Delta\lambda = \lambda_{mid} - (\lambda_{before} + \lambda_{after}) / 2,
+    T = c_0 + c_1 t + g \lambda,
 
-with the standard error of Delta T from each half's scatter about its own linear trend. Only a
-significant difference (|Delta T| > ``significance`` standard errors) moves the offset added to
-the set point, by ``step`` lambda_b toward rising friction (up if Delta T and Delta lambda have one
-sign, else down); an insignificant one leaves it: where the tire cannot tell, the estimate
-stands. The offset is bounded by ``max_offset`` and cleared when the wheel stops regulating or
-the base set point jumps by more than ``jump`` (another surface: the estimate's news, not the
-probe's, comes first).
+where the time term takes up a linear drift of speed and load, and the slip term sees both the
+dither and the slip's own excursions. Only a slope beyond ``significance`` standard errors
+(from the fit's residuals) moves the offset added to the set point, by ``step`` lambda_b toward
+rising friction (the sign of g); an insignificant one leaves it: where the tire cannot tell, the
+estimate stands. The offset is bounded by ``max_offset`` and cleared when the wheel stops
+regulating or the base set point jumps by more than ``jump`` (another surface: the estimate's
+news, not the probe's, comes first).
 
 Amplitude and step are fractions of the base set point because the cost and the signal of a
 dither both scale with lambda*: mu'' at the peak goes as 1 / lambda*^2, so a dither a lambda*
 loses about |mu''| (a lambda*)^2 / 2, the same fraction of mu* on every road of one shape (dry
-asphalt, a = 0.06: 0.1 %).
+asphalt, a = 0.06: 12.4 x 0.0102^2 / 2 = 6e-4, 0.05 % of mu*; the slow brake's transients cost more, see
+docs/controller.md).
 """
 
 from __future__ import annotations
@@ -67,15 +66,15 @@ class ProbeParams:
     max_offset : float
         Bound of |offset|, 1 (slip), in [0, 0.3].
     significance : float
-        z: standard errors the torque difference must exceed to move the offset, in (0, 20].
+        z: standard errors the fitted slope must exceed to move the offset, in (0, 20].
     jump : float
         A change of the base set point by more than this clears the offset (a new surface), 1, in (0, 1].
     """
 
     amplitude: float = 0.06
-    half_period: float = 0.05
+    half_period: float = 0.08
     settle: float = 0.5
-    step: float = 0.04
+    step: float = 0.06
     max_offset: float = 0.1
     significance: float = 3.0
     jump: float = 0.02
@@ -97,12 +96,19 @@ class ProbeParams:
 
 
 @dataclass(frozen=True, slots=True)
-class _Half:
-    """Averages of one dither half: slip, 1; tire torque, N m; the variance of that mean, N^2 m^2."""
+class _Sums:
+    """Sums over the samples of one dither half: count, and of u (s), lambda (1), T (N m) and their products."""
 
-    slip: float
-    torque: float
-    torque_var: float
+    n: int
+    u: float
+    lam: float
+    t: float
+    uu: float
+    ul: float
+    ll: float
+    ut: float
+    lt: float
+    tt: float
 
 
 class _WheelProbe:
@@ -113,41 +119,33 @@ class _WheelProbe:
 
     def clear(self) -> None:
         self.start = math.nan
+        self.origin = math.nan
         self.sign = 1.0
         self.base = math.nan
         self.offset = 0.0
         self.z = math.nan
-        self.halves: list[_Half] = []
-        self._clear_sums()
+        self.halves: list[_Sums] = []
+        self._sums = [0.0] * 10
 
-    def _clear_sums(self) -> None:
-        self.n = 0
-        self.sum_slip = self.sum_t = self.sum_t2 = self.sum_u = self.sum_u2 = self.sum_ut = 0.0
-
-    def add(self, u: float, slip: float, torque: float) -> None:
-        """One sample at ``u`` s into the half."""
-        self.n += 1
-        self.sum_slip += slip
-        self.sum_t += torque
-        self.sum_t2 += torque * torque
-        self.sum_u += u
-        self.sum_u2 += u * u
-        self.sum_ut += u * torque
+    def add(self, u: float, lam: float, torque: float) -> None:
+        """One sample at ``u`` s since the first half began."""
+        s = self._sums
+        s[0] += 1.0
+        s[1] += u
+        s[2] += lam
+        s[3] += torque
+        s[4] += u * u
+        s[5] += u * lam
+        s[6] += lam * lam
+        s[7] += u * torque
+        s[8] += lam * torque
+        s[9] += torque * torque
 
     def close_half(self) -> None:
-        """End the current half: keep its averages (none if it had under 3 samples) and restart the sums."""
-        n = self.n
-        if n >= 3:
-            mean = self.sum_t / n
-            # Scatter about the half's own linear trend: a drift of speed and load is not noise.
-            s_uu = self.sum_u2 - self.sum_u * self.sum_u / n
-            s_ut = self.sum_ut - self.sum_u * self.sum_t / n
-            s_tt = self.sum_t2 - self.sum_t * mean
-            residual = max(s_tt - (s_ut * s_ut / s_uu if s_uu > 0.0 else 0.0), 0.0) / (n - 2)
-            self.halves = [*self.halves[-2:], _Half(self.sum_slip / n, mean, residual / n)]
-        else:
-            self.halves = []
-        self._clear_sums()
+        """End the current half: keep its sums (none kept if it had under 3 samples) and restart them."""
+        n, *rest = self._sums
+        self.halves = [*self.halves[-2:], _Sums(int(n), *rest)] if n >= 3 else []
+        self._sums = [0.0] * 10
 
 
 class SlopeProbe:
@@ -168,7 +166,7 @@ class SlopeProbe:
         return self._wheels[wheel].offset
 
     def last_z(self, wheel: int) -> float:
-        """Torque difference over its standard error at the last comparison of ``wheel`` (NaN: none yet)."""
+        """Slope g over its standard error at the last fit of ``wheel`` (NaN: none yet)."""
         return self._wheels[wheel].z
 
     def stop(self, wheel: int) -> None:
@@ -188,28 +186,37 @@ class SlopeProbe:
         w.base = base
         elapsed = time - w.start
         if not math.isfinite(w.start):
-            w.start = time
+            w.start = w.origin = time
         elif elapsed >= p.half_period - TIME_TOLERANCE:
             w.close_half()
             self._compare(w)
             w.start, w.sign = time, -w.sign
         elif elapsed >= p.settle * p.half_period - TIME_TOLERANCE and math.isfinite(slip) and math.isfinite(torque):
-            w.add(elapsed, slip, torque)
+            w.add(time - w.origin, slip, torque)
         return base + w.offset + w.sign * p.amplitude * base
 
     def _compare(self, w: _WheelProbe) -> None:
-        """Compare the middle of the last three halves with its neighbours; move the offset if significant."""
+        """Fit T = c0 + c1 u + g lambda over the last three halves; move the offset if g is significant."""
         if len(w.halves) < 3:
             return
         p = self.params
-        before, mid, after = w.halves
-        d_slip = mid.slip - 0.5 * (before.slip + after.slip)
-        if abs(d_slip) < 0.25 * p.amplitude * w.base:
+        n = sum(h.n for h in w.halves)
+        u, lam, t, uu, ul, ll, ut, lt, tt = (
+            sum(getattr(h, name) for h in w.halves) for name in ("u", "lam", "t", "uu", "ul", "ll", "ut", "lt", "tt")
+        )
+        # Centred sums: the intercept drops out and leaves two normal equations in (c1, g).
+        s_uu, s_ul, s_ll = uu - u * u / n, ul - u * lam / n, ll - lam * lam / n
+        s_ut, s_lt, s_tt = ut - u * t / n, lt - lam * t / n, tt - t * t / n
+        if not s_ll > 0.0 or math.sqrt(s_ll / n) < 0.25 * p.amplitude * w.base:
             return  # the slip did not follow the dither: nothing was probed
-        d_torque = mid.torque - 0.5 * (before.torque + after.torque)
-        se = math.sqrt(mid.torque_var + 0.25 * (before.torque_var + after.torque_var))
-        w.z = d_torque / se if se > 0.0 else math.copysign(math.inf, d_torque)
+        det = s_uu * s_ll - s_ul * s_ul
+        if not det > 0.0:
+            return
+        g = (s_uu * s_lt - s_ul * s_ut) / det
+        c1 = (s_ll * s_ut - s_ul * s_lt) / det
+        residual = max(s_tt - c1 * s_ut - g * s_lt, 0.0) / (n - 3)
+        var_g = residual * s_uu / det
+        w.z = g / math.sqrt(var_g) if var_g > 0.0 else math.copysign(math.inf, g)
         if abs(w.z) > p.significance:
-            up = (d_torque > 0.0) == (d_slip > 0.0)
-            step = p.step * w.base if up else -p.step * w.base
+            step = math.copysign(p.step * w.base, g)
             w.offset = min(max(w.offset + step, -p.max_offset), p.max_offset)
