@@ -167,7 +167,8 @@ def test_a_recorder_killed_before_the_end_is_reported_by_topic_count_and_steps(t
     assert set(run.missing) == {*PER_STEP_TOPICS, *SPARSE_TOPICS}, run.missing  # the end of each is lost
     bag = read_bag(run.bag, PER_STEP_TOPICS)  # what the killed recorder left, recovered
     for topic in PER_STEP_TOPICS:
-        held = bag[topic]["step"].astype(int)
+        # A bag killed inside its first commit holds no topic at all (issue 11 item 20): nothing kept.
+        held = bag[topic]["step"].astype(int) if topic in bag.topics else np.array([], dtype=int)
         kept = len(held)
         # The bag holds the roll up to its last commit before the kill, and nothing after. Under load that may
         # be nothing (a full-suite run killed it at step 300 inside its first commit: issue 11 item 20).
