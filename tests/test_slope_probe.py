@@ -125,3 +125,20 @@ def test_off_the_family_the_probe_brakes_shorter_than_its_estimate(pipeline):
     gap = {p: d.stopping_distance / oracle.stopping_distance - 1.0 for p, d in distances.items()}
     assert gap["mlp"] > 0.05, gap
     assert gap["probe"] < 0.5 * gap["mlp"], gap
+
+
+def test_the_command_status_names_the_probe_offset(pipeline):
+    """A user echoing /brake_command sees what the probe changed: the offset is in each regulating wheel's status."""
+    from ebrake_controller.controller import Controller
+    from ebrake_controller.interfaces import Measurement, SlipEstimate
+    from ebrake_sim.actuator import load_actuator
+
+    controller = Controller(load_controller_config(policy="probe"), load_aircraft(), load_actuator())
+    estimates = [
+        SlipEstimate(step=0, time=0.0, wheel=w, optimal_slip=0.12, sigma=0.002, normalized_sigma=0.02, status=1,
+                     ood_score=0.0, out_of_distribution=False)
+        for w in (0, 1)
+    ]  # fmt: skip
+    measurement = Measurement(step=0, time=0.0, speed=50.0, wheel_rates=(110.0, 110.0), torques=(3000.0, 3000.0))
+    out = controller.command(measurement, estimates)
+    assert out.status.count("probe offset +0.0000") == 2, out.status

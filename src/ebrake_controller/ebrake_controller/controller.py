@@ -270,10 +270,11 @@ class Controller:
                 slip = slips[i]
                 truth = None if true_optimal_slip is None else true_optimal_slip[i]
                 decision = self.policy.choose(wheel.estimate, truth, m_time, i)
-                setpoint = decision.setpoint
+                setpoint, reason = decision.setpoint, decision.reason
                 if self.probe is not None:
                     if decision.mode == MODE_REGULATING and slip < cfg.lock_slip:
                         setpoint = self.policy.clip(self.probe.setpoint(i, m_time, setpoint, slip, tire[i]))
+                        reason = f"{reason}, probe offset {self.probe.offset(i):+.4f}"
                     else:
                         self.probe.stop(i)
                 out = wheel.law.evaluate(slip, speed, setpoint, tire[i], accel)
@@ -287,7 +288,7 @@ class Controller:
                     wheel.last_law_time = m_time
                     limiting[i] = torque < cap
                     wheel.torque = cap if torque > cap else (torque if torque > 0.0 else 0.0)
-                    wheel.mode, wheel.reason = decision.mode, decision.reason
+                    wheel.mode, wheel.reason = decision.mode, reason
                     setpoints[i] = setpoint
                     sliding[i] = out.sliding
             # The hold of a lost wheel is re-limited: the pilot may have eased off since.
