@@ -20,7 +20,7 @@
     probe:                        # the probe policy's dither of the set point (docs/controller.md, "Probe")
       amplitude: 0.06             # 1, +- this fraction of the base set point
       half_period: 0.08           # s, between two switches of the dither
-      settle: 0.5                 # 1, fraction of each half left out of the averages (slip and actuator following)
+      settle: 0.5                 # 1, fraction of each half left out of the fit (slip and actuator following)
       step: 0.06                  # 1, offset change per significant slope, fraction of the base set point
       max_offset: 0.1             # 1, bound of |offset|, in slip
       significance: 3.0           # 1, z a torque difference must exceed to move the offset

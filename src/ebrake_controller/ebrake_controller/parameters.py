@@ -100,7 +100,7 @@ PARAMETERS: dict[str, ParameterSpec] = {
     "lock_slip": ParameterSpec("1", "measured slip from which a wheel counts as locked", 0.5, 1.0),
     "probe.amplitude": ParameterSpec("1", "probe policy: dither amplitude, fraction of the base set point", 0.0, 0.5),
     "probe.half_period": ParameterSpec("s", "probe policy: time between two switches of the dither", 0.0, 1.0),
-    "probe.settle": ParameterSpec("1", "probe policy: fraction of each half left out of the averages", 0.0, 0.9),
+    "probe.settle": ParameterSpec("1", "probe policy: fraction of each half left out of the fit", 0.0, 0.9),
     "probe.step": ParameterSpec("1", "probe policy: offset change per significant slope (of the base)", 0.0, 0.5),
     "probe.max_offset": ParameterSpec("1", "probe policy: bound of the offset's magnitude, in slip", 0.0, 0.3),
     "probe.significance": ParameterSpec(

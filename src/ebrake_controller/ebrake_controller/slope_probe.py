@@ -60,7 +60,7 @@ class ProbeParams:
     half_period : float
         Time between two switches of the dither, s, in (0, 1].
     settle : float
-        Fraction of each half not averaged (the slip and the actuator following), 1, in [0, 0.9].
+        Fraction of each half left out of the fit (the slip and the actuator following), 1, in [0, 0.9].
     step : float
         Change of the offset per significant slope, as a fraction of the base set point, 1, in (0, 0.5].
     max_offset : float
@@ -177,7 +177,7 @@ class SlopeProbe:
         """Set point of ``wheel`` at sim time ``time`` (s): ``base`` + offset + dither, 1 (not clipped).
 
         ``slip`` (measured, 1) and ``torque`` (tire torque r F^_x, N m) are this step's, the answer of
-        the tire to the set points so far; non-finite ones are left out of the averages.
+        the tire to the set points so far; non-finite ones are left out of the fit.
         """
         p = self.params
         w = self._wheels[wheel]
