@@ -39,6 +39,19 @@ def test_graph_equals_in_process_loop(tmp_path):
     assert len(graph.landing.step) == len(local.landing.step)
 
 
+def test_graph_with_the_probe_equals_in_process_to_the_bit(tmp_path):
+    """The probe's dither and offset live in the controller core: the graph and the loop brake alike, to the bit
+    (same machine, same run), on a runway off the estimator's family where the offset moves."""
+    run = run_graph(GraphRunConfig(scenario="OffSplit", out_dir=tmp_path, policy="probe", seed=0, record=False))
+    pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
+    local = run_closed_loop("OffSplit", load_controller_config(policy="probe"), pipeline, seed=0).landing
+    status = run.final_status
+    assert (float(status.stopping_distance), float(status.stopping_time)) == (
+        local.stopping_distance,
+        local.stopping_time,
+    )
+
+
 def test_failing_node_is_named_and_nothing_is_left(tmp_path):
     before = set(_children_of(os.getpid()))
     with pytest.raises(NodeFailedError) as info:
