@@ -25,29 +25,18 @@ import numpy as np
 
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS
 from ebrake_sim.runway import load_scenario
+from ebrake_tools.cli import OneLineParser, seed
 
 POLICIES = ("oracle", "mlp", "probe")
 SMOOTH_S = 0.05
 """Width of the moving mean of mu / mu*, s (the dither's half period is 0.08 s)."""
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _seed(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = _OneLineParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="OffSplit", help="scenario name (e.g. OffLaws) or YAML path")
     parser.add_argument("--actuator", default="slow", choices=list(ACTUATOR_PRESETS), help="brake actuator preset")
-    parser.add_argument("--seed", type=_seed, default=0, help="seed of sensor noise and MC dropout (>= 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of sensor noise and MC dropout (>= 0)")
     parser.add_argument("--out", type=Path, default=None, help="new or empty folder (default out/probe/<run>)")
     args = parser.parse_args(argv)
     try:

@@ -32,6 +32,7 @@ from ebrake_controller.setpoint import POLICIES
 from ebrake_sim.actuator import load_actuator
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, actuator_label
 from ebrake_sim.runway import load_scenario
+from ebrake_tools.cli import OneLineParser, seed
 from ebrake_tools.interrupts import EXIT_INTERRUPTED, Interrupted, StopOnSignals
 
 MODES = ("lockstep", "wall_clock")
@@ -44,20 +45,6 @@ RUN_FILES = ("bag", "logs", "report.md", "metrics.json", "estimate.png", "slip_f
 """What a run writes into its folder: the only entries ``--overwrite`` replaces."""
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    """Reports a wrong argument in one line (the usage stays on ``--help``)."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message}\n")
-
-
-def _seed(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
-    return value
-
-
 def _positive(text: str) -> float:
     value = float(text)
     if not value > 0:  # also False for NaN
@@ -67,7 +54,7 @@ def _positive(text: str) -> float:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """Parse and check every argument (scenario file, out folder included); exits with status 2 on a wrong one."""
-    parser = _OneLineParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="DSW", help="scenario name (e.g. DSW) or YAML path")
     parser.add_argument("--policy", default="mlp", choices=POLICIES, help="controller set-point policy")
     parser.add_argument(
@@ -76,7 +63,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         choices=["", *ACTUATOR_PRESETS],
         help="brake actuator preset; default: the scenario file's, else the aircraft file's",
     )
-    parser.add_argument("--seed", type=_seed, default=0, help="seed of sensor noise and MC dropout (>= 0)")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of sensor noise and MC dropout (>= 0)")
     parser.add_argument("--mode", default="lockstep", choices=MODES)
     parser.add_argument(
         "--out", type=Path, default=None, help=f"report folder, new or empty (default: {LANDING_ROOT}/<UTC time>)"
