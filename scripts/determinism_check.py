@@ -22,6 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from ebrake_controller.setpoint import ESTIMATOR_KIND
+
 
 def _busy(count: int) -> list[subprocess.Popen]:
     return [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
@@ -31,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default="DSW", help="scenario name or YAML path")
     parser.add_argument("--seed", type=int, default=0, help="seed of noise and MC dropout, >= 0")
-    parser.add_argument("--policy", default="mlp", choices=("mlp", "uncertainty_aware", "kalman", "probe"),
+    parser.add_argument("--policy", default="mlp", choices=[p for p, kind in ESTIMATOR_KIND.items() if kind == "mlp"],
                         help="set-point policy (one that reads the MLP estimator)")  # fmt: skip
     parser.add_argument("--runs", type=int, default=20, help="graph runs, >= 1")
     parser.add_argument("--loaded", type=int, default=10, help="how many of them run under competing load")

@@ -28,6 +28,7 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
+from ebrake_controller.setpoint import POLICIES
 from ebrake_msgs.msg import BrakeCommand, SimStatus, WheelStates
 from ebrake_sim.actuator_presets import check_preset_name
 from ebrake_sim.plant import LandingConfig
@@ -39,8 +40,6 @@ from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
 from ebrake_tools.processes import NodeGroup, NodeProcess
 from ebrake_tools.recorder import recorder_process
 
-POLICIES = ("mlp", "oracle", "fixed", "uncertainty_aware", "kalman", "rls", "probe")
-"""The controller's policies the graph runs (``rls`` starts the estimator node with ``kind: rls``)."""
 MODES = ("lockstep", "wall_clock")
 GRAPH_TOPICS = (
     "/clock:rosgraph_msgs/msg/Clock",

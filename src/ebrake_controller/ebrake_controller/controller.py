@@ -257,8 +257,7 @@ class Controller:
         sliding = [math.nan, math.nan]
         limiting = [False, False]
         for i, wheel in enumerate(self._wheels):
-            if self.probe is not None and not (valid[i] and speed >= cfg.min_speed):
-                self.probe.stop(i)
+            probing = False
             if not valid[i]:
                 self._lost(wheel, measurement, i, speed_ok, now, cap)
             elif speed < cfg.min_speed:
@@ -271,12 +270,10 @@ class Controller:
                 truth = None if true_optimal_slip is None else true_optimal_slip[i]
                 decision = self.policy.choose(wheel.estimate, truth, m_time, i)
                 setpoint, reason = decision.setpoint, decision.reason
-                if self.probe is not None:
-                    if decision.mode == MODE_REGULATING and slip < cfg.lock_slip:
-                        setpoint = self.policy.clip(self.probe.setpoint(i, m_time, setpoint, slip, tire[i]))
-                        reason = f"{reason}, probe offset {self.probe.offset(i):+.4f}"
-                    else:
-                        self.probe.stop(i)
+                probing = self.probe is not None and decision.mode == MODE_REGULATING and slip < cfg.lock_slip
+                if probing:
+                    setpoint = self.policy.clip(self.probe.setpoint(i, m_time, setpoint, slip, tire[i]))
+                    reason = f"{reason}, probe offset {self.probe.offset(i):+.4f}"
                 out = wheel.law.evaluate(slip, speed, setpoint, tire[i], accel)
                 if not math.isfinite(out.torque):
                     wheel.law.reset()
@@ -291,6 +288,8 @@ class Controller:
                     wheel.mode, wheel.reason = decision.mode, reason
                     setpoints[i] = setpoint
                     sliding[i] = out.sliding
+            if self.probe is not None and not probing:
+                self.probe.stop(i)  # fallback, lock, lost data or pilot: the next regulation probes afresh
             # The hold of a lost wheel is re-limited: the pilot may have eased off since.
             torques[i] = min(max(wheel.torque, 0.0), cap)
             modes[i] = wheel.mode

@@ -39,14 +39,10 @@ import math
 from dataclasses import dataclass
 
 from ebrake_controller.interfaces import WHEELS
+from ebrake_sim.checks import check_number
 
 TIME_TOLERANCE = 1e-9
 """Slack, s, in comparing sim times k dt with the half period (both are sums of floats)."""
-
-
-def _in(value: object, low: float, high: float, closed_low: bool) -> bool:
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    return ok and (value >= low if closed_low else value > low) and value <= high
 
 
 @dataclass(frozen=True)
@@ -80,35 +76,14 @@ class ProbeParams:
     jump: float = 0.02
 
     def __post_init__(self) -> None:
-        limits = (
-            ("amplitude", 0.0, 0.5, False, "(0, 0.5]"),
-            ("half_period", 0.0, 1.0, False, "(0, 1] s"),
-            ("settle", 0.0, 0.9, True, "[0, 0.9]"),
-            ("step", 0.0, 0.5, False, "(0, 0.5]"),
-            ("max_offset", 0.0, 0.3, True, "[0, 0.3]"),
-            ("significance", 0.0, 20.0, False, "(0, 20]"),
-            ("jump", 0.0, 1.0, False, "(0, 1]"),
-        )
-        for name, low, high, closed, allowed in limits:
-            value = getattr(self, name)
-            if not _in(value, low, high, closed):
-                raise ValueError(f"ProbeParams.{name} must be a finite number in {allowed}, got {value!r}")
-
-
-@dataclass(frozen=True, slots=True)
-class _Sums:
-    """Sums over the samples of one dither half: count, and of u (s), lambda (1), T (N m) and their products."""
-
-    n: int
-    u: float
-    lam: float
-    t: float
-    uu: float
-    ul: float
-    ll: float
-    ut: float
-    lt: float
-    tt: float
+        owner = "ProbeParams"
+        check_number(owner, "amplitude", self.amplitude, low=0.0, high=0.5, low_open=True)
+        check_number(owner, "half_period", self.half_period, low=0.0, high=1.0, low_open=True, unit="s")
+        check_number(owner, "settle", self.settle, low=0.0, high=0.9)
+        check_number(owner, "step", self.step, low=0.0, high=0.5, low_open=True)
+        check_number(owner, "max_offset", self.max_offset, low=0.0, high=0.3)
+        check_number(owner, "significance", self.significance, low=0.0, high=20.0, low_open=True)
+        check_number(owner, "jump", self.jump, low=0.0, high=1.0, low_open=True)
 
 
 class _WheelProbe:
@@ -124,7 +99,8 @@ class _WheelProbe:
         self.base = math.nan
         self.offset = 0.0
         self.z = math.nan
-        self.halves: list[_Sums] = []
+        self.halves: list[tuple[float, ...]] = []
+        """Sums of the last (up to) three halves: count, and of u (s), lambda (1), T (N m) and their products."""
         self._sums = [0.0] * 10
 
     def add(self, u: float, lam: float, torque: float) -> None:
@@ -143,8 +119,7 @@ class _WheelProbe:
 
     def close_half(self) -> None:
         """End the current half: keep its sums (none kept if it had under 3 samples) and restart them."""
-        n, *rest = self._sums
-        self.halves = [*self.halves[-2:], _Sums(int(n), *rest)] if n >= 3 else []
+        self.halves = [*self.halves[-2:], tuple(self._sums)] if self._sums[0] >= 3 else []
         self._sums = [0.0] * 10
 
 
@@ -200,10 +175,7 @@ class SlopeProbe:
         if len(w.halves) < 3:
             return
         p = self.params
-        n = sum(h.n for h in w.halves)
-        u, lam, t, uu, ul, ll, ut, lt, tt = (
-            sum(getattr(h, name) for h in w.halves) for name in ("u", "lam", "t", "uu", "ul", "ll", "ut", "lt", "tt")
-        )
+        n, u, lam, t, uu, ul, ll, ut, lt, tt = (sum(column) for column in zip(*w.halves, strict=True))
         # Centred sums: the intercept drops out and leaves two normal equations in (c1, g).
         s_uu, s_ul, s_ll = uu - u * u / n, ul - u * lam / n, ll - lam * lam / n
         s_ut, s_lt, s_tt = ut - u * t / n, lt - lam * t / n, tt - t * t / n
