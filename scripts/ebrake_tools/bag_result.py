@@ -21,7 +21,7 @@ def _by_step(fields: dict[str, np.ndarray], steps: np.ndarray) -> dict[str, np.n
     missing = [int(k) for k in steps if int(k) not in index]
     if missing:
         raise ValueError(f"bag lacks steps {missing[:5]}{'...' if len(missing) > 5 else ''} on a per-step topic")
-    rows = np.array([index[int(k)] for k in steps])
+    rows = np.array([index[int(k)] for k in steps], dtype=np.intp)  # an index even when no step is asked for
     return {name: values[rows] for name, values in fields.items()}
 
 
