@@ -85,15 +85,25 @@ def test_stopped_node_and_busy_cpu_leave_the_result_bit_equal_to_in_process(tmp_
     assert np.array_equal(got[recorded], want[recorded])
 
 
+CONTROLLER_STALL_S = 5.0
+"""The controller's stall timeout in the naming test, wall s: above the 1-3 s for which Fast DDS's shared-memory
+transport freezes the writers to a process stopped inside its port lock (0.2-1 % of stops, measured by
+scripts/check_stop_coupling.py; docs/faults.md), so that the stopped node, not its frozen publisher, is named."""
+
+
 def test_node_stopped_past_the_stall_timeout_fails_the_run_naming_it(tmp_path):
-    actions = Actions([Action(PAUSE_AT, "pause", "estimator", duration=30.0)])
+    actions = Actions([Action(PAUSE_AT, "pause", "estimator", duration=60.0)])
     config = GraphRunConfig(
         scenario=SCENARIO,
         out_dir=tmp_path,
         policy="mlp",
         seed=SEED,
-        sim_params={"touchdown_speed": TOUCHDOWN, "stall_timeout": 4.0, "start_timeout": STARTUP_TIMEOUT},
-        controller_params={"stall_timeout": 1.0},
+        sim_params={
+            "touchdown_speed": TOUCHDOWN,
+            "stall_timeout": 3 * CONTROLLER_STALL_S,
+            "start_timeout": STARTUP_TIMEOUT,
+        },
+        controller_params={"stall_timeout": CONTROLLER_STALL_S},
         startup_timeout=STARTUP_TIMEOUT,
         hooks=(actions,),
     )
