@@ -46,12 +46,15 @@ def _run(tmp_path_factory, name: str) -> ScenarioResult:
 @pytest.fixture(scope="module")
 def restart(tmp_path_factory) -> ScenarioResult:
     result = _run(tmp_path_factory, "estimator_restart")
-    last = result.figures["last_tick_before_kill"]
-    if last is not None and last < round(faults.KILL_AT / result.data.dt) - 20:
-        # The bag lacks ticks the estimator sent well before it was killed (a recorder start-up loss, issue 11
-        # items 19-20, not yet fixed), so the run cannot show the fault: one more run, and the figures say so.
+    kill_step = round(faults.KILL_AT / result.data.dt)
+    before = [k for k in result.data.ticks(0) if k < kill_step]
+    if not before or max(before) < kill_step - 20:
+        # The bag lacks ticks the estimator sent well before it was killed, or all of them (a CI run: the killed
+        # estimator's writer never matched the recorder's reader, the first tick in the bag was the restarted
+        # one's 580): a recorder start-up loss, issue 11 items 19-20, not yet fixed. The run cannot show the
+        # fault: one more run, and the figures say so.
         result = _run(tmp_path_factory, "estimator_restart")
-        result.figures["rerun_after_incomplete_bag"] = last
+        result.figures["rerun_after_incomplete_bag"] = max(before, default=None)
     return result
 
 
