@@ -76,6 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     from ebrake_estimator.baseline import baseline_estimate_windows
     from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
     from ebrake_estimator.model import SlipMLP
+    from ebrake_estimator.peak_evidence import PeakEvidence, PeakEvidenceParams
     from ebrake_estimator.reconstruction import WheelModel, WheelReconstructor
     from ebrake_estimator.rls import RlsTracker
     from ebrake_estimator.window import SlipWindow
@@ -225,6 +226,19 @@ def main(argv: list[str] | None = None) -> int:
     draws = np.empty(round(active + model.config.hidden * (model.config.layers - 1)) * s // 4, dtype=np.uint64)
     state = mc_kernel.seed_state(args.seed)
 
+    # The tire evidence on a probe-like dither (slip 0.09 / 0.10, 80 ms halves): a full record at every update.
+    evidence = PeakEvidence(PeakEvidenceParams())
+    evidence_clock = [0]
+
+    def evidence_push(_: object) -> None:
+        t = 1e-3 * evidence_clock[0]
+        evidence_clock[0] += 1
+        slip = 0.10 if int(t / 0.08) % 2 else 0.09
+        evidence.push(t, slip, 0.8 + slip)
+
+    for _ in range(500):
+        evidence_push(None)
+
     rls = RlsTracker()
     pairs = [(float(a), float(b)) for a, b in zip(pool[:, 0], pool[:, 1], strict=True)]
     parts: dict[str, dict[str, float]] = {}
@@ -233,6 +247,8 @@ def main(argv: list[str] | None = None) -> int:
         ("reconstruction update", recon_update, [None]),
         ("window push + array", window_tick, pairs),
         ("RLS update", lambda pair: rls.update(*pair), pairs),
+        ("tire evidence push", evidence_push, [None]),
+        ("tire evidence update (tick)", lambda _: evidence.update(1e-3 * evidence_clock[0], 0.095), [None]),
         ("RLS optimal_slip", lambda _: rls.optimal_slip(), [None]),
         ("LS window fit (1 window)", lambda x: baseline_estimate_windows(x[None, :]), pool),
         ("control: fixed Python loop", control, [None]),

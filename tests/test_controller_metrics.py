@@ -110,6 +110,7 @@ def test_estimate_rmse_counts_usable_ticks_only_and_fallback_fraction():
         sigma=np.zeros((3, 2)), normalized_sigma=np.zeros((3, 2)),
         status=np.array([[STATUS_WARMING_UP] * 2, [STATUS_OK] * 2, [STATUS_OK] * 2]),
         ood_score=np.zeros((3, 2)), out_of_distribution=np.zeros((3, 2), dtype=bool),
+        peak_low=np.zeros((3, 2)), peak_high=np.ones((3, 2)), contradicted=np.zeros((3, 2), dtype=bool),
     )  # fmt: skip
     m = compute_metrics(history(["dry"] * n, np.full(n, 0.1), np.full(n, 0.06), estimates=est, mode=MODE_FALLBACK))
     assert m.estimate_rmse == pytest.approx(0.01)

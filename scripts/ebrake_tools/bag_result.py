@@ -31,7 +31,10 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
     shape = (len(ticks), 2)
     names = ("stamp", "optimal_slip", "sigma", "normalized_sigma", "ood_score")
     history = {name: np.full(shape, np.nan) for name in names}
+    # Bags recorded before the tire evidence hold no bounds: the "nothing said" values.
+    history["peak_low"], history["peak_high"] = np.zeros(shape), np.ones(shape)
     flagged = np.zeros(shape, dtype=bool)
+    contradicted = np.zeros(shape, dtype=bool)
     status = np.full(shape, -1, dtype=int)
     row_of = {int(k): i for i, k in enumerate(ticks)}
     for j in range(len(fields["step"])):
@@ -44,6 +47,10 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
         history["normalized_sigma"][row, wheel] = fields["normalized_sigma"][j]
         history["ood_score"][row, wheel] = fields["ood_score"][j]
         flagged[row, wheel] = bool(fields["out_of_distribution"][j])
+        if "peak_low" in fields:
+            history["peak_low"][row, wheel] = fields["peak_low"][j]
+            history["peak_high"][row, wheel] = fields["peak_high"][j]
+            contradicted[row, wheel] = bool(fields["contradicted"][j])
         status[row, wheel] = fields["status"][j]
     return EstimateHistory(
         step=ticks.astype(int),
@@ -55,6 +62,9 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
         status=status,
         ood_score=history["ood_score"],
         out_of_distribution=flagged,
+        peak_low=history["peak_low"],
+        peak_high=history["peak_high"],
+        contradicted=contradicted,
     )
 
 

@@ -100,3 +100,11 @@ def test_corrupt_model_stops_the_node_naming_the_path(ros_env, launcher, tmp_pat
                           params={"model_path": str(bad)})  # fmt: skip
     assert node.wait(timeout=60) == 2
     assert str(bad) in node.log_tail()
+
+
+def test_inconsistent_evidence_parameters_stop_the_node_naming_the_field(ros_env, launcher):
+    # Each value is inside its declared range; together they are not: a block longer than a quarter horizon.
+    node = launcher.start("ebrake_estimator", "estimator_node", ros_env, node_name="estimator",
+                          params={"evidence.horizon": 0.1, "evidence.block": 0.05})  # fmt: skip
+    assert node.wait(timeout=60) == 2
+    assert "PeakEvidenceParams.block" in node.log_tail()

@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from ebrake_controller.closed_loop import run_closed_loop
@@ -41,15 +42,23 @@ def test_graph_equals_in_process_loop(tmp_path):
 
 def test_graph_with_the_probe_equals_in_process_to_the_bit(tmp_path):
     """The probe's dither and offset live in the controller core: the graph and the loop brake alike, to the bit
-    (same machine, same run), on a runway off the estimator's family where the offset moves."""
-    run = run_graph(GraphRunConfig(scenario="OffSplit", out_dir=tmp_path, policy="probe", seed=0, record=False))
+    (same machine, same run), on a runway off the estimator's family where the offset moves; the tire evidence
+    the estimator node publishes on /friction_estimate is the in-process pipeline's, tick for tick."""
+    run = run_graph(GraphRunConfig(scenario="OffSplit", out_dir=tmp_path, policy="probe", seed=0))
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
-    local = run_closed_loop("OffSplit", load_controller_config(policy="probe"), pipeline, seed=0).landing
+    loop = run_closed_loop("OffSplit", load_controller_config(policy="probe"), pipeline, seed=0)
+    local = loop.landing
     status = run.final_status
     assert (float(status.stopping_distance), float(status.stopping_time)) == (
         local.stopping_distance,
         local.stopping_time,
     )
+    graph = result_from_bag(run.bag, "probe", "OffSplit", 0).estimates
+    rows = np.searchsorted(loop.estimates.step, graph.step)
+    assert len(graph) > 0.9 * len(loop.estimates) and np.array_equal(loop.estimates.step[rows], graph.step)
+    assert graph.contradicted.any(), "OffSplit under the probe: the tire contradicts the estimate"
+    for field in ("peak_low", "peak_high", "contradicted"):
+        assert np.array_equal(getattr(graph, field), getattr(loop.estimates, field)[rows]), field
 
 
 def test_failing_node_is_named_and_nothing_is_left(tmp_path):

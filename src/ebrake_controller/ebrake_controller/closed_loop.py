@@ -56,6 +56,10 @@ class EstimateHistory:
         Out-of-distribution measure per wheel, 1 (0 when not formed; flagged when >= 1).
     out_of_distribution : ndarray of bool
         ``ood_score >= 1`` per wheel.
+    peak_low, peak_high : ndarray
+        The tire evidence's bounds on lambda* per wheel, 1 (0 and 1 when it says nothing).
+    contradicted : ndarray of bool
+        The estimate lies outside those bounds, per wheel.
     """
 
     step: np.ndarray
@@ -67,6 +71,9 @@ class EstimateHistory:
     status: np.ndarray
     ood_score: np.ndarray
     out_of_distribution: np.ndarray
+    peak_low: np.ndarray
+    peak_high: np.ndarray
+    contradicted: np.ndarray
 
     def __len__(self) -> int:
         return len(self.step)
@@ -199,7 +206,8 @@ def run_closed_loop(
             ticks.append((m.step, m.time, left.time, right.time, left.optimal_slip, right.optimal_slip,
                           left.sigma, right.sigma, left.normalized_sigma, right.normalized_sigma,
                           left.status, right.status, left.ood_score, right.ood_score,
-                          left.out_of_distribution, right.out_of_distribution))  # fmt: skip
+                          left.out_of_distribution, right.out_of_distribution, left.peak_low, right.peak_low,
+                          left.peak_high, right.peak_high, left.contradicted, right.contradicted))  # fmt: skip
         truth = plant.truth().optimal_slip if oracle else None
         out = controller.command(m, estimates, truth)
         decided.append((*out.slip_setpoint, *out.mode, *out.limiting, out.pilot_demand, *out.slip))
@@ -212,7 +220,7 @@ def run_closed_loop(
     table = np.array(decided, dtype=float)
     history = None
     if estimator is not None:
-        t = np.array(ticks, dtype=float).reshape(-1, 16)
+        t = np.array(ticks, dtype=float).reshape(-1, 22)
         history = EstimateHistory(
             step=t[:, 0].astype(int),
             time=t[:, 1],
@@ -223,6 +231,9 @@ def run_closed_loop(
             status=t[:, 10:12].astype(int),
             ood_score=t[:, 12:14],
             out_of_distribution=t[:, 14:16].astype(bool),
+            peak_low=t[:, 16:18],
+            peak_high=t[:, 18:20],
+            contradicted=t[:, 20:22].astype(bool),
         )
     return ClosedLoopResult(
         landing=landing,

@@ -450,6 +450,9 @@ class ControllerNode(Node):
                 problem = ("normalized_sigma", msg.normalized_sigma, "not a finite number >= 0")
             elif not 0.0 <= msg.ood_score < math.inf:
                 problem = ("ood_score", msg.ood_score, "not a finite number >= 0")
+            elif not 0.0 <= msg.peak_low < msg.peak_high <= 1.0:
+                bound = f"not a bound with 0 <= peak_low < peak_high = {msg.peak_high} <= 1"
+                problem = ("peak_low", msg.peak_low, bound)
         if problem is not None:
             guard.reject(ESTIMATES, problem[0], problem[1], f"wheel {wheel}: {problem[2]}", k)
             est = SlipEstimate(k, tick_time, wheel, math.nan, math.nan, math.nan, STATUS_INVALID)
@@ -464,6 +467,9 @@ class ControllerNode(Node):
                 status,
                 ood_score=msg.ood_score,
                 out_of_distribution=msg.out_of_distribution,
+                peak_low=msg.peak_low,
+                peak_high=msg.peak_high,
+                contradicted=msg.contradicted,
             )
             self._newest_stamp[wheel] = max(self._newest_stamp[wheel], stamp)
         self._estimates.append(est)

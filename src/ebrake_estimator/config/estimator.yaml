@@ -14,6 +14,15 @@
     stale_time: 0.05           # age of the newest valid pair beyond which the status is STALE, s
     aircraft_file: ""          # aircraft YAML of the reconstruction's load model; empty: P180
     rate_hz: 1000.0            # plant step rate (the simulator's rate_hz): step k is stamped k / rate_hz, Hz
+    evidence:                  # tire evidence on lambda* (peak_low, peak_high, contradicted; docs/estimator.md)
+      horizon: 0.24            # record of pairs fitted at each tick, s
+      block: 0.02              # blocks the pairs are averaged over (the reconstruction's 2 tau), s
+      significance: 3.0        # standard errors the friction slope must exceed to bound lambda*, 1
+      min_spread: 0.002        # std of the block slips below which the fit says nothing, 1
+      memory: 2.0              # how long a bound is kept, s
+      jump: 0.02               # estimate change between ticks that forgets bounds and record, 1
+      level_change: 0.2        # relative friction change that forgets a bound (another surface), 1
+      margin: 0.05             # fraction of the estimate by which it must lie outside to be contradicted, 1
     limits:                    # plausible measurements; beyond them a value is rejected
       max_speed: 150.0         # m/s
       min_wheel_rate: -1.0     # rad/s (below zero only by sensor noise)

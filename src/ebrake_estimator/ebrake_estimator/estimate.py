@@ -50,6 +50,13 @@ class SlipEstimate:
     out_of_distribution : bool
         ``ood_score >= 1``: the window lies outside what the estimator was trained on, so its
         optimal slip and sigma should not be trusted.
+    peak_low, peak_high : float
+        Bounds on lambda* from the tire's slope of friction against slip over the last few hundred
+        ms, lambda* in (peak_low, peak_high), 1: 0 and 1 while the slip has not moved enough to
+        say (docs/estimator.md, "Tire evidence").
+    contradicted : bool
+        ``optimal_slip`` lies outside (peak_low, peak_high): the tire says the peak is elsewhere,
+        whatever sigma and the OOD score say.
     """
 
     step: int
@@ -61,3 +68,6 @@ class SlipEstimate:
     status: int
     ood_score: float = 0.0
     out_of_distribution: bool = False
+    peak_low: float = 0.0
+    peak_high: float = 1.0
+    contradicted: bool = False

@@ -40,6 +40,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.estimate import SlipEstimate
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
+from ebrake_estimator.peak_evidence import PeakEvidenceParams
 from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.aircraft import load_aircraft
@@ -93,6 +94,19 @@ IDLE_WAIT_S = 0.05
 """Longest wait per loop turn, wall s (bounds the reaction to SIGINT)."""
 
 
+EVIDENCE_PARAMETERS = (
+    ("horizon", "record of pairs fitted at each tick, s", 0.0, 2.0),
+    ("block", "blocks the pairs are averaged over, s (at most horizon / 4)", 0.0, 0.5),
+    ("significance", "standard errors the friction slope must exceed to bound lambda*, 1", 0.0, 20.0),
+    ("min_spread", "standard deviation of the block slips below which the fit says nothing, 1", 0.0, 0.1),
+    ("memory", "how long a bound on lambda* is kept, s", 0.0, 10.0),
+    ("jump", "change of the estimate between ticks that forgets the bounds and the record, 1", 0.0, 1.0),
+    ("level_change", "relative change of friction that forgets a bound (another surface), 1", 0.0, 1.0),
+    ("margin", "fraction of the estimate by which it must lie outside the bounds to be contradicted, 1", 0.0, 1.0),
+)
+"""The ``evidence.*`` parameters: fields of :class:`PeakEvidenceParams`, description, declared range."""
+
+
 def _float_param(description: str, low: float, high: float) -> ParameterDescriptor:
     return ParameterDescriptor(
         description=description, floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]
@@ -143,6 +157,11 @@ class EstimatorNode(Node):
         aircraft_file = p(
             "aircraft_file", "", ParameterDescriptor(description="aircraft YAML for the load model; empty: P180")
         ).value
+        evidence_defaults = PeakEvidenceParams()
+        evidence = {
+            name: p(f"evidence.{name}", getattr(evidence_defaults, name), _float_param(text, low, high)).value
+            for name, text, low, high in EVIDENCE_PARAMETERS
+        }
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
         self._limits = declare_limits(self, read_only=True)
         self.guard = InputGuard(self.get_logger(), "estimator: inputs")
@@ -159,7 +178,13 @@ class EstimatorNode(Node):
             predictor = make_predictor(kind, path, samples=samples, window=window)
         except ArtifactError as exc:
             raise ValueError(f"parameter model_path: {exc}") from None
-        self.pipeline = EstimatorPipeline(predictor, load_aircraft(aircraft_file or None), settings)
+        try:
+            evidence_params = PeakEvidenceParams(**evidence)
+        except ValueError as exc:
+            raise ValueError(f"parameter evidence.*: {exc}") from None
+        self.pipeline = EstimatorPipeline(
+            predictor, load_aircraft(aircraft_file or None), settings, evidence=evidence_params
+        )
         # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.
         predictor.predict(np.full(2 * window, 0.05))
         self.pipeline.reset(seed)
@@ -309,6 +334,9 @@ class EstimatorNode(Node):
         msg.normalized_sigma = float(est.normalized_sigma)
         msg.ood_score = float(est.ood_score)
         msg.out_of_distribution = bool(est.out_of_distribution)
+        msg.peak_low = float(est.peak_low)
+        msg.peak_high = float(est.peak_high)
+        msg.contradicted = bool(est.contradicted)
         slip, mu = self.pipeline.latest_pair(est.wheel)
         msg.slip = float(slip)
         msg.friction = float(mu)

@@ -42,6 +42,7 @@ from ebrake_estimator.estimate import (
 )
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR, load_estimator_artifact
 from ebrake_estimator.mc_dropout import McDropoutPredictor
+from ebrake_estimator.peak_evidence import PeakEvidence, PeakEvidenceParams
 from ebrake_estimator.reconstruction import ReconstructionConfig, WheelDynamics, WheelReconstructor
 from ebrake_estimator.rls import RlsPredictor
 from ebrake_estimator.window import SlipWindow
@@ -156,6 +157,8 @@ class EstimatorPipeline:
         Decimation, window, S, status thresholds; default ``EstimatorSettings()``.
     reconstruction : ReconstructionConfig, optional
         Filter and validity rules of the reconstruction; default ``ReconstructionConfig()``.
+    evidence : PeakEvidenceParams, optional
+        Horizon and decision rule of the tire evidence on lambda*; default ``PeakEvidenceParams()``.
     """
 
     def __init__(
@@ -164,6 +167,7 @@ class EstimatorPipeline:
         wheel: WheelDynamics,
         settings: EstimatorSettings | None = None,
         reconstruction: ReconstructionConfig | None = None,
+        evidence: PeakEvidenceParams | None = None,
     ) -> None:
         settings = settings if settings is not None else EstimatorSettings()
         if predictor.inputs != 2 * settings.window:
@@ -176,6 +180,7 @@ class EstimatorPipeline:
         self.settings = settings
         self._wheel = wheel
         self._reconstruction = reconstruction if reconstruction is not None else ReconstructionConfig()
+        self._evidence_params = evidence if evidence is not None else PeakEvidenceParams()
         self.reset(0)
 
     def reset(self, seed: int) -> None:
@@ -184,6 +189,7 @@ class EstimatorPipeline:
         self._reconstructors = [WheelReconstructor(self._wheel, self._reconstruction) for _ in range(WHEELS)]
         self._windows = [SlipWindow(self.settings.window) for _ in range(WHEELS)]
         self._newest = [-math.inf] * WHEELS
+        self._evidence = [PeakEvidence(self._evidence_params) for _ in range(WHEELS)]
         self._trackers = self.predictor.trackers(WHEELS) if isinstance(self.predictor, RlsPredictor) else None
 
     def update(self, measurement: Measurement) -> list[SlipEstimate]:
@@ -193,6 +199,7 @@ class EstimatorPipeline:
             pair = self._reconstructors[i].update(m.speed, m.wheel_rates[i], m.torques[i], m.time)
             if self._windows[i].push(pair):
                 self._newest[i] = m.time
+                self._evidence[i].push(m.time, *pair)
                 if self._trackers is not None:
                     self._trackers[i].update(*pair)
         if m.step % self.settings.decimation:
@@ -220,6 +227,7 @@ class EstimatorPipeline:
         window = self._windows[i]
         stamp = self._newest[i] if math.isfinite(self._newest[i]) else m.time
         if window.fill and m.time - self._newest[i] > s.stale_time:
+            self._evidence[i].clear()
             return SlipEstimate(m.step, stamp, i, math.nan, math.nan, math.nan, STATUS_STALE)
         if not window.full:
             return SlipEstimate(m.step, stamp, i, math.nan, math.nan, math.nan, STATUS_WARMING_UP)
@@ -235,4 +243,7 @@ class EstimatorPipeline:
             return SlipEstimate(m.step, stamp, i, mean, sigma, math.nan, STATUS_INVALID, ood, flagged)
         nu = sigma / mean
         status = STATUS_DEGRADED if degraded or nu > s.degraded_threshold else STATUS_OK
-        return SlipEstimate(m.step, stamp, i, mean, sigma, nu, status, ood, flagged)
+        tire = self._evidence[i].update(m.time, mean)
+        return SlipEstimate(
+            m.step, stamp, i, mean, sigma, nu, status, ood, flagged, tire.low, tire.high, tire.contradicted
+        )

@@ -23,3 +23,6 @@ uint32 rejected               # pairs rejected since start (NaN, inf, low speed,
 uint8 status                  # STATUS_*
 float64 ood_score  # out-of-distribution measure, 1; >= 1 means flagged
 bool out_of_distribution  # ood_score >= 1
+float64 peak_low 0.0  # tire evidence: lambda* > peak_low, 1 (0 when the tire has not said)
+float64 peak_high 1.0  # tire evidence: lambda* < peak_high, 1 (1 when the tire has not said)
+bool contradicted  # optimal_slip outside (peak_low, peak_high): the tire says the peak is elsewhere
