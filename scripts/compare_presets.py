@@ -106,9 +106,17 @@ def targets(runs: list[dict], recommended: str) -> str:
         longest = max((_number(r["metrics"]["longest_lock_at_speed"]) for r in mine), default=math.nan)
         lines.append(f"- no wheel locked > 300 ms above 10 m/s (every policy): **{'PASS' if not unsafe else 'FAIL'}** "
                      f"(longest {longest * 1e3:.0f} ms)")  # fmt: skip
-        for policy in [p for p in (*CHALLENGERS, "oracle") if p in policies and "mlp" in policies]:
+        if "mlp" in policies:
             keys = [(s, k) for s in scenarios for k in seeds
                     if by[(preset, s, "mlp", k)]["metrics"]["reacquire_time_high_to_low"] is not None]  # fmt: skip
+            unlocked = sum(
+                _number(by[(preset, s, "mlp", k)]["metrics"]["locked_time_high_to_low"]) == 0 for s, k in keys
+            )
+            reach = len(keys) - unlocked
+            verdict = "the 80 % target cannot be met" if reach < 0.8 * len(keys) else "not a bound on the 80 % target"
+            lines.append(f"- mlp's locked time is 0 on {unlocked} of {len(keys)} high-to-low pairs: no policy can be "
+                         f"lower there, so at most {reach}/{len(keys)} can be lower ({verdict})")  # fmt: skip
+        for policy in [p for p in (*CHALLENGERS, "oracle") if p in policies and "mlp" in policies]:
             parts = []
             for figure in PAIR_FIGURES:
                 pairs = [(_number(by[(preset, s, policy, k)]["metrics"][figure]),

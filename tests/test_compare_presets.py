@@ -27,3 +27,20 @@ def test_the_oracle_gap_fails_on_one_bad_seed_even_when_the_mean_passes() -> Non
     line = _oracle_gap(by, "slow", ["Dry"], [0, 1, 2], "mlp", "Table I", 0.01)
     assert "**FAIL**" in line and "+2.50 % on Dry seed 2" in line and "+0.83 to +0.83 %" in line
     assert "**PASS**" in _oracle_gap(by, "slow", ["Dry"], [0, 1], "mlp", "Table I", 0.01)
+
+
+def test_targets_bound_the_share_of_pairs_any_policy_can_lower_by_the_pairs_where_mlp_does_not_lock() -> None:
+    from compare_presets import targets
+
+    def landing(policy: str, seed: int, locked: float) -> dict:
+        figures = {"stopping_distance": 180.0, "reacquire_time_high_to_low": 0.2, "locked_time_high_to_low": locked,
+                   "lock_count_high_to_low": float(locked > 0), "second_peak_high_to_low": 0.1,
+                   "friction_ratio_high_to_low": 0.9, "tire_safe": True, "longest_lock_at_speed": locked}  # fmt: skip
+        return {"actuator": "fast", "scenario": "DW", "policy": policy, "seed": seed, "metrics": figures}
+
+    # mlp locks on one seed of five; the challenger never locks, so it is lower exactly there.
+    runs = [landing("mlp", k, 0.05 if k == 3 else 0.0) for k in range(5)] + [landing("probe", k, 0.0) for k in range(5)]
+    text = targets(runs, "probe")
+    assert "mlp's locked time is 0 on 4 of 5 high-to-low pairs" in text
+    assert "at most 1/5 can be lower (the 80 % target cannot be met)" in text
+    assert "locked time lower on 1/5" in text
