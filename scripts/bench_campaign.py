@@ -2,6 +2,7 @@
 """Figures of the Dask campaign engine (docs/campaign.md): throughput, scaling, overhead, and the serial check.
 
     python scripts/bench_campaign.py scaling --landings 40          # 1 then 2 workers, same landings
+    python scripts/bench_campaign.py ceiling --landings 40          # the same without Dask: the machine's own
     python scripts/bench_campaign.py serial-check out/serial/results.json out/campaigns/table_i_serial
 
 ``scaling`` runs the same landings (Dry, oracle, one seed each; all of a like cost) on a fresh
@@ -9,6 +10,10 @@ LocalCluster of 1 and then of 2 workers, each into a new folder under ``--out``,
 worker count: landings/s, the landings' own CPU and wall time, the engine overhead (worker-seconds
 not spent inside a landing, over the landings' wall) and the load average around the run (the
 machine is shared: CPU time per landing is the figure that does not depend on the load).
+
+``ceiling`` is the control for ``scaling``: the same landings, each process running its share in a
+loop with no engine at all (1 process, then 2 started together), and the same for a pure-Python spin
+of fixed work; its efficiency from 1 to 2 processes is what this machine allows any engine.
 
 ``serial-check`` compares every run of ``scripts/campaign.py``'s results.json with the Dask
 campaign's row of the same scenario, policy and seed, on every metric, for exact equality.
@@ -41,11 +46,12 @@ def _scaling(args: argparse.Namespace) -> int:
     campaign = parse_spec(doc, ROOT, context, name="bench")
     run_context = {**context, "model": str(DEFAULT_ARTIFACT), "code_commit": "bench"}
     stamp = time.strftime("%Y%m%dT%H%M%S")
-    figures = {"landings": args.landings, "scenario": args.scenario, "cores": os.cpu_count(), "runs": []}
+    figures = {"landings": args.landings, "scenario": args.scenario, "cores": os.cpu_count(), "runs": [],
+               "dashboard": not args.no_dashboard}  # fmt: skip
     for workers in args.workers:
         load_before = os.getloadavg()
         started = time.perf_counter()
-        client, cluster = start_client(None, workers, dashboard=":0")
+        client, cluster = start_client(None, workers, dashboard=None if args.no_dashboard else ":0")
         up = time.perf_counter() - started
         try:
             store = ResultStore(args.out / f"{stamp}-w{workers}")
@@ -83,6 +89,59 @@ def _scaling(args: argparse.Namespace) -> int:
         print(f"scaling efficiency 1 -> 2 workers: {100 * figures['scaling_efficiency_1_to_2']:.1f} %")
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / f"scaling-{stamp}.json"
+    path.write_text(json.dumps(figures, indent=1))
+    print(f"wrote {path}")
+    return 0
+
+
+SPIN_ITERATIONS = 20_000_000
+"""Work of one unit of the pure-Python control, a loop of additions (about a second here)."""
+
+
+def _ceiling_share(task: tuple[str, str, list[int]]) -> tuple[float, float, float]:
+    """Run one process's share (landings of ``scenario`` for the seeds, or spins); its (start, end, CPU s)."""
+    kind, scenario, seeds = task
+    if kind == "landing":
+        from ebrake_controller.closed_loop import run_closed_loop
+        from ebrake_controller.parameters import load_controller_config
+        from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
+        from ebrake_sim.aircraft import load_aircraft
+
+        pipeline, config = EstimatorPipeline(load_predictor(), load_aircraft()), load_controller_config(policy="oracle")
+    start, cpu = time.perf_counter(), time.process_time()
+    for seed in seeds:
+        if kind == "landing":
+            run_closed_loop(scenario, config, pipeline, seed=seed)
+        else:
+            total = 0
+            for i in range(SPIN_ITERATIONS):
+                total += i
+    return start, time.perf_counter(), time.process_time() - cpu
+
+
+def _ceiling(args: argparse.Namespace) -> int:
+    import multiprocessing
+
+    figures: dict = {"landings": args.landings, "scenario": args.scenario, "cores": os.cpu_count()}
+    ctx = multiprocessing.get_context("spawn")
+    for kind, units in (("landing", args.landings), ("spin", args.spins)):
+        rates = {}
+        for processes in (1, 2):
+            shares = [list(range(units))[i::processes] for i in range(processes)]
+            with ctx.Pool(processes) as pool:
+                # Each process has imported and loaded everything before its clock starts; the rate is over
+                # the span from the first share's start to the last one's end.
+                spans = pool.map(_ceiling_share, [(kind, args.scenario, share) for share in shares])
+            wall = max(end for _, end, _ in spans) - min(start for start, _, _ in spans)
+            rates[processes] = units / wall
+            figures[f"{kind}_{processes}_per_s"] = round(rates[processes], 4)
+            figures[f"{kind}_{processes}_cpu_s_per_unit"] = round(sum(c for _, _, c in spans) / units, 4)
+        figures[f"{kind}_efficiency_1_to_2"] = round(rates[2] / (2 * rates[1]), 4)
+        print(f"{kind}: {rates[1]:.3f}/s with 1 process, {rates[2]:.3f}/s with 2: efficiency "
+              f"{100 * figures[f'{kind}_efficiency_1_to_2']:.1f} %", flush=True)  # fmt: skip
+    figures["load_after"] = [round(x, 2) for x in os.getloadavg()]
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / f"ceiling-{time.strftime('%Y%m%dT%H%M%S')}.json"
     path.write_text(json.dumps(figures, indent=1))
     print(f"wrote {path}")
     return 0
@@ -131,6 +190,12 @@ def main(argv: list[str] | None = None) -> int:
     scaling.add_argument("--scenario", default="Dry", help="runway of every landing")
     scaling.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="worker counts to measure")
     scaling.add_argument("--out", type=Path, default=ROOT / "out" / "bench_campaign", help="folder of the runs")
+    scaling.add_argument("--no-dashboard", action="store_true", help="LocalCluster without its dashboard server")
+    ceiling = sub.add_parser("ceiling", help="the same landings in 1 and 2 plain processes, no engine")
+    ceiling.add_argument("--landings", type=int, default=40, help="landings per process count")
+    ceiling.add_argument("--spins", type=int, default=20, help="units of the pure-Python control per count")
+    ceiling.add_argument("--scenario", default="Dry", help="runway of every landing")
+    ceiling.add_argument("--out", type=Path, default=ROOT / "out" / "bench_campaign", help="folder of the figures")
     check = sub.add_parser("serial-check", help="Dask rows against scripts/campaign.py's results.json")
     check.add_argument("serial", type=Path, help="results.json of scripts/campaign.py")
     check.add_argument("dask", type=Path, help="campaign folder of scripts/campaign_dask.py")
@@ -139,6 +204,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.landings < 1 or any(w < 1 for w in args.workers):
             parser.error("--landings and --workers must be >= 1")
         return _scaling(args)
+    if args.command == "ceiling":
+        if args.landings < 2 or args.spins < 2:
+            parser.error("--landings and --spins must be >= 2 (two processes share them)")
+        return _ceiling(args)
     for path in (args.serial, args.dask / "results.parquet"):
         if not path.is_file():
             parser.error(f"{path} does not exist")

@@ -140,7 +140,8 @@ def _figure() -> tuple[Figure, tuple[Axes, Axes]]:
 
 
 def plot_estimate(result: ClosedLoopResult, path: Path) -> None:
-    """True and estimated lambda*, the set point in use, and the normalized sigma (like the paper's Fig. 4a/4c)."""
+    """True and estimated lambda*, the set point in use, the tire's bounds and contradictions, and the normalized
+    sigma (like the paper's Fig. 4a/4c)."""
     land = result.landing
     fig, (top, bottom) = _figure()
     top.plot(land.time, land.optimal_slip[:, WHEEL], "k", lw=1.2, label="true $\\lambda^*$")
@@ -156,6 +157,16 @@ def plot_estimate(result: ClosedLoopResult, path: Path) -> None:
             label="estimate $\\hat\\lambda^*$",
         )
         bottom.plot(est.time, est.normalized_sigma[:, WHEEL], color="tab:purple", lw=1)
+        # The tire's bounds on lambda* (docs/estimator.md, "Tire evidence"), only where they say something.
+        low, high = est.peak_low[:, WHEEL], est.peak_high[:, WHEEL]
+        told = (low > 0.0) | (high < 1.0)
+        if told.any():
+            top.fill_between(est.time, low, np.minimum(high, 1.0), where=told, step="post", color="tab:olive",
+                             alpha=0.18, lw=0, zorder=0, label="tire bounds on $\\lambda^*$")  # fmt: skip
+        hit = est.contradicted[:, WHEEL]
+        if hit.any():
+            top.plot(est.time[hit], est.optimal_slip[hit, WHEEL], "x", color="tab:red", ms=3.5, zorder=4,
+                     label="contradicted by the tire")  # fmt: skip
     # The set point is drawn wide and pale under the estimate's dots, so that neither hides the other.
     top.plot(land.time, result.setpoint[:, WHEEL], color="tab:green", lw=3.5, alpha=0.45, zorder=1,
              label="set point in use")  # fmt: skip

@@ -56,7 +56,7 @@ def _peak_rss() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def start_client(scheduler: str | None, workers: int, dashboard: str = ":8787"):
+def start_client(scheduler: str | None, workers: int, dashboard: str | None = ":8787"):
     """A Dask client on an embedded LocalCluster (``scheduler`` None) or on the cluster at ``scheduler``.
 
     Parameters
@@ -66,7 +66,7 @@ def start_client(scheduler: str | None, workers: int, dashboard: str = ":8787"):
     workers : int
         Worker processes of the LocalCluster, >= 1 (one thread each).
     dashboard : str
-        Dashboard address of the LocalCluster (``:0`` for any free port).
+        Dashboard address of the LocalCluster (``:0`` for any free port; None: no dashboard server).
 
     Returns
     -------
