@@ -25,6 +25,18 @@ def _by_step(fields: dict[str, np.ndarray], steps: np.ndarray) -> dict[str, np.n
     return {name: values[rows] for name, values in fields.items()}
 
 
+NO_STATUS = "no status recorded"
+"""End reason of a run whose bag holds no /sim_status (it failed before its first one reached the recorder)."""
+
+
+def _end_of_roll(status: dict[str, np.ndarray]) -> tuple[str, float, float]:
+    """End reason, stopping distance (m) and stopping time (s) of the latest recorded status; NaN without one."""
+    if not len(status["step"]):
+        return NO_STATUS, math.nan, math.nan
+    last = int(np.argmax(status["step"]))
+    return str(status["reason"][last]), float(status["stopping_distance"][last]), float(status["stopping_time"][last])
+
+
 def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> EstimateHistory:
     # A run that ended early (a node failed) can hold estimates of steps past its last ground truth: not on the roll.
     ticks = np.array([k for k in np.unique(fields["step"]) if int(k) in step_time], dtype=fields["step"].dtype)
@@ -103,8 +115,7 @@ def result_from_bag(
     commanded = data["/brake_command"]
     answered = np.isin(steps, commanded["step"])
     cmd = _by_step(commanded, steps[answered])
-    final = data["/sim_status"]
-    last = int(np.argmax(final["step"]))
+    reason, distance, stop_time = _end_of_roll(data["/sim_status"])
 
     def per_step(values: np.ndarray, fill) -> np.ndarray:
         out = np.full((len(steps), *values.shape[1:]), fill, dtype=values.dtype)
@@ -116,9 +127,9 @@ def result_from_bag(
         scenario=scenario,
         seed=seed,
         dt=float(np.median(np.diff(time))) if len(time) > 1 else float("nan"),
-        reason=str(final["reason"][last]),
-        stopping_distance=float(final["stopping_distance"][last]),
-        stopping_time=float(final["stopping_time"][last]),
+        reason=reason,
+        stopping_distance=distance,
+        stopping_time=stop_time,
         step=steps.astype(int),
         time=time,
         position=truth["position"],
