@@ -6,7 +6,7 @@ lets the simulator run the roll in lockstep (or wall-clock) mode to its end, and
 everything. A child that exits with an error, or Ctrl-C, stops all the others; the
 failure names the node. Nothing is left running in any case.
 
-For fault injection (``ebrake_tools.faults``) a run can remap topics of a node
+For fault injection (``ebrake_tools.fault_injector``) a run can remap topics of a node
 (``GraphRunConfig.remaps``) and carry hooks (``GraphRunConfig.hooks``, see :class:`GraphHook`)
 that start extra processes before the simulator and act during the roll (kill, restart or pause
 a node, set parameters); a node a hook stops on purpose is not a failure of the run.

@@ -24,14 +24,9 @@ from __future__ import annotations
 import pytest
 
 from ebrake_tools import faults
-from ebrake_tools.faults import (
-    BAD_PARAMETERS,
-    BOTH_LOSS,
-    FALLBACK_TICKS,
-    MODE_REGULATING,
-    ScenarioResult,
-    log_lines,
-)
+from ebrake_tools.fault_injector import MODE_REGULATING
+from ebrake_tools.faults import BAD_PARAMETERS, BOTH_LOSS, FALLBACK_TICKS, ScenarioResult
+from ebrake_tools.run_data import log_lines
 
 MEASUREMENT_TIMEOUT_MS = 20.0  # controller.yaml measurement_timeout
 FALLBACK_LIMIT_MS = 50.0  # issue 6: fallback within 50 ms of sim time

@@ -20,7 +20,7 @@ from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
 from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.plant import LandingConfig
 from ebrake_tools.bag_result import result_from_bag
-from ebrake_tools.faults import Action, Actions
+from ebrake_tools.node_actions import Action, Actions
 from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 
 SCENARIO, SEED, TOUCHDOWN = "Dry", 4, 30.0
