@@ -229,4 +229,4 @@ def test_bad_parameters_exit_2_with_one_fatal_line(ros_env, tmp_path, params, me
         sim.stop()
     lines = [line for line in sim.log_tail().splitlines() if line.strip()]
     assert len(lines) == 1, lines  # no traceback, nothing logged before the refusal
-    assert lines[0].startswith("[ebrake_sim] fatal: ") and message in lines[0], lines[0]
+    assert lines[0].startswith("[sim] fatal: ") and message in lines[0], lines[0]

@@ -222,7 +222,7 @@ class SimNode(Node):
     """
 
     def __init__(self) -> None:
-        super().__init__("ebrake_sim")
+        super().__init__("sim")
         # The simulator is the clock: it stamps everything with plant time and publishes /clock. A node
         # clock on sim time would follow its own /clock (and each publish cost about 5x more subscribed to it).
         if self.get_parameter("use_sim_time").value:
@@ -637,7 +637,7 @@ class SimNode(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Entry point of ``ros2 run ebrake_sim sim_node``; SIGINT, SIGTERM or SIGHUP stop it with status 0."""
-    sys.exit(run_node(SimNode, SimNode.run, "ebrake_sim", args))
+    sys.exit(run_node(SimNode, SimNode.run, "sim", args))
 
 
 if __name__ == "__main__":
