@@ -47,6 +47,7 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
     history["peak_low"], history["peak_high"] = np.zeros(shape), np.ones(shape)
     flagged = np.zeros(shape, dtype=bool)
     contradicted = np.zeros(shape, dtype=bool)
+    has_bounds = "peak_low" in fields
     status = np.full(shape, -1, dtype=int)
     row_of = {int(k): i for i, k in enumerate(ticks)}
     for j in range(len(fields["step"])):
@@ -59,7 +60,7 @@ def _estimates(fields: dict[str, np.ndarray], step_time: dict[int, float]) -> Es
         history["normalized_sigma"][row, wheel] = fields["normalized_sigma"][j]
         history["ood_score"][row, wheel] = fields["ood_score"][j]
         flagged[row, wheel] = bool(fields["out_of_distribution"][j])
-        if "peak_low" in fields:
+        if has_bounds:
             history["peak_low"][row, wheel] = fields["peak_low"][j]
             history["peak_high"][row, wheel] = fields["peak_high"][j]
             contradicted[row, wheel] = bool(fields["contradicted"][j])

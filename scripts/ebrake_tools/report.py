@@ -161,7 +161,7 @@ def plot_estimate(result: ClosedLoopResult, path: Path) -> None:
         low, high = est.peak_low[:, WHEEL], est.peak_high[:, WHEEL]
         told = (low > 0.0) | (high < 1.0)
         if told.any():
-            top.fill_between(est.time, low, np.minimum(high, 1.0), where=told, step="post", color="tab:olive",
+            top.fill_between(est.time, low, high, where=told, step="post", color="tab:olive",
                              alpha=0.18, lw=0, zorder=0, label="tire bounds on $\\lambda^*$")  # fmt: skip
         hit = est.contradicted[:, WHEEL]
         if hit.any():

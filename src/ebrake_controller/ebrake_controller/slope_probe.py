@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 from ebrake_controller.interfaces import WHEELS
 from ebrake_sim.checks import check_number
+from ebrake_sim.slope_fit import slope_and_z
 
 TIME_TOLERANCE = 1e-9
 """Slack, s, in comparing sim times k dt with the half period (both are sums of floats)."""
@@ -176,19 +177,14 @@ class SlopeProbe:
             return
         p = self.params
         n, u, lam, t, uu, ul, ll, ut, lt, tt = (sum(column) for column in zip(*w.halves, strict=True))
-        # Centred sums: the intercept drops out and leaves two normal equations in (c1, g).
         s_uu, s_ul, s_ll = uu - u * u / n, ul - u * lam / n, ll - lam * lam / n
         s_ut, s_lt, s_tt = ut - u * t / n, lt - lam * t / n, tt - t * t / n
         if not s_ll > 0.0 or math.sqrt(s_ll / n) < 0.25 * p.amplitude * w.base:
             return  # the slip did not follow the dither: nothing was probed
-        det = s_uu * s_ll - s_ul * s_ul
-        if not det > 0.0:
+        fit = slope_and_z(n, s_uu, s_ul, s_ll, s_ut, s_lt, s_tt)
+        if fit is None:
             return
-        g = (s_uu * s_lt - s_ul * s_ut) / det
-        c1 = (s_ll * s_ut - s_ul * s_lt) / det
-        residual = max(s_tt - c1 * s_ut - g * s_lt, 0.0) / (n - 3)
-        var_g = residual * s_uu / det
-        w.z = g / math.sqrt(var_g) if var_g > 0.0 else math.copysign(math.inf, g)
+        g, w.z = fit
         if abs(w.z) > p.significance:
             step = math.copysign(p.step * w.base, g)
             w.offset = min(max(w.offset + step, -p.max_offset), p.max_offset)

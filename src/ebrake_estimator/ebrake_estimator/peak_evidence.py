@@ -42,6 +42,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from ebrake_sim.checks import check_number
+from ebrake_sim.slope_fit import slope_and_z
 
 
 @dataclass(frozen=True)
@@ -67,6 +68,9 @@ class PeakEvidenceParams:
         A bound is forgotten when the newest block's friction differs from the friction at which it
         was found by more than this fraction (another surface, which the estimate may follow in
         steps smaller than ``jump``), 1, in (0, 1].
+    margin : float
+        How far outside the bounds, as a fraction of itself, the estimate must lie to be
+        contradicted, 1, in [0, 1).
     """
 
     horizon: float = 0.24
@@ -199,14 +203,10 @@ class PeakEvidence:
         s_tm = sum((t - t0) * (m - m0) for t, m in zip(ts, mus, strict=True))
         s_lm = sum((x - l0) * (m - m0) for x, m in zip(lams, mus, strict=True))
         s_mm = sum((m - m0) ** 2 for m in mus)
-        det = s_tt * s_ll - s_tl * s_tl
-        if not det > 0.0:
+        fit = slope_and_z(n, s_tt, s_tl, s_ll, s_tm, s_lm, s_mm)
+        if fit is None:
             return math.nan
-        g = (s_tt * s_lm - s_tl * s_tm) / det
-        c1 = (s_ll * s_tm - s_tl * s_lm) / det
-        residual = max(s_mm - c1 * s_tm - g * s_lm, 0.0) / (n - 3)
-        var_g = residual * s_tt / det
-        z = g / math.sqrt(var_g) if var_g > 0.0 else math.copysign(math.inf, g)
+        g, z = fit
         if abs(z) > p.significance:
             self._keep(time, g > 0.0, min(lams) if g > 0.0 else max(lams), mus[-1])
         return z
