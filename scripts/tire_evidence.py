@@ -114,13 +114,11 @@ def _pool(tables: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     return {key: np.concatenate([t[key] for t in tables]) for key in tables[0]}
 
 
-def _run(scenario: str, policy: str, seed_value: int, actuator: str):
+def _run(pipeline, scenario: str, policy: str, seed_value: int, actuator: str):
     from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
-    from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-    from ebrake_sim.aircraft import load_aircraft
 
-    pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
+    # run_closed_loop resets the pipeline and reseeds its masks: one pipeline serves every landing.
     config = load_controller_config(policy=policy)
     return run_closed_loop(scenario, config, pipeline, seed=seed_value, actuator=actuator)
 
@@ -243,12 +241,16 @@ def plot_trace(result, title: str, path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
+    from ebrake_sim.aircraft import load_aircraft
+
+    pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
     tables, rows, trace = {}, [], None
     started = time.monotonic()
     for policy in args.policies:
         for scenario in args.scenarios:
             for k in args.seeds:
-                result = _run(scenario, policy, k, args.actuator)
+                result = _run(pipeline, scenario, policy, k, args.actuator)
                 tables[(policy, scenario, k)] = tick_table(result)
                 rows.append({"policy": policy, "scenario": scenario, "seed": k, "actuator": args.actuator,
                              "stopping_distance": result.landing.stopping_distance,
