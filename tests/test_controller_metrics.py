@@ -168,3 +168,24 @@ def test_tire_safety_counts_only_the_lock_above_the_speed_limit():
     below = int(np.flatnonzero(speed <= 10.0)[0])
     m = compute_metrics(history(["dry"] * n, late, np.full(n, 0.1), speed=speed))
     assert m.longest_lock_at_speed == pytest.approx((below - 500) * DT) and m.tire_safe
+
+
+def test_estimate_rmse_of_a_recording_that_lacks_its_first_steps_takes_each_tick_against_its_own_step():
+    """A bag whose ground-truth reader matched late starts at step 14: the ticks are steps, not rows (CI, 22 Dec:
+    the report of a killed run died on an index past the end)."""
+    from dataclasses import replace
+
+    n, first = 100, 14
+    surfaces = ["dry"] * 50 + ["snow"] * 50
+    result = history(surfaces, np.full(n, 0.1), np.full(n, 0.06))
+    result = replace(result, landing=replace(result.landing, step=np.arange(first, first + n)))
+    steps = np.array([first + 40, first + 90])  # rows 40 (dry) and 90 (snow)
+    est = EstimateHistory(
+        step=steps, time=steps * DT, stamp=np.zeros((2, 2)),
+        optimal_slip=np.array([[DRY.optimal_slip] * 2, [SNOW.optimal_slip + 0.01] * 2]),
+        sigma=np.zeros((2, 2)), normalized_sigma=np.zeros((2, 2)), status=np.full((2, 2), STATUS_OK),
+        ood_score=np.zeros((2, 2)), out_of_distribution=np.zeros((2, 2), dtype=bool),
+        peak_low=np.zeros((2, 2)), peak_high=np.ones((2, 2)), contradicted=np.zeros((2, 2), dtype=bool),
+    )  # fmt: skip
+    m = compute_metrics(replace(result, estimates=est))
+    assert m.estimate_rmse == pytest.approx(math.sqrt(0.01**2 / 2))

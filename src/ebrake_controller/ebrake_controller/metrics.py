@@ -337,7 +337,8 @@ def compute_metrics(result: ClosedLoopResult, settings: MetricSettings = MetricS
     history = result.estimates
     if history is not None and len(history):
         usable = (history.status == STATUS_OK) | (history.status == STATUS_DEGRADED)
-        truth = land.optimal_slip[history.step]
+        # Rows by step, not step as row: a recording can lack the first steps (a reader that matched late).
+        truth = land.optimal_slip[np.searchsorted(land.step, history.step)]
         est_rmse = _rmse(np.where(usable, history.optimal_slip - truth, np.nan))
 
     changes = transitions(result)
