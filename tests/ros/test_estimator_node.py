@@ -108,3 +108,43 @@ def test_inconsistent_evidence_parameters_stop_the_node_naming_the_field(ros_env
                           params={"evidence.horizon": 0.1, "evidence.block": 0.05})  # fmt: skip
     assert node.wait(timeout=60) == 2
     assert "PeakEvidenceParams.block" in node.log_tail()
+
+
+def test_a_step_completed_by_an_executor_turn_is_fed_and_answered(ros_domain, test_node):
+    """The executor's turn for parameter services also dispatches ready measurements to the node's callbacks: the
+    step they complete must be estimated there and then. Before, it waited for the next measurement, which the
+    lockstep simulator never sends before the estimate: two CI runs of WD stalled 10 s at a tick step."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from ebrake_estimator.estimator_node import EstimatorNode
+
+    node = EstimatorNode()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        got: list[FrictionEstimate] = []
+        latched = DurabilityPolicy.TRANSIENT_LOCAL
+        est_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=latched)
+        test_node.create_subscription(FrictionEstimate, "/friction_estimate", got.append, est_qos)
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        speed_pub = test_node.create_publisher(GroundSpeed, "/ground_speed", qos)
+        wheel_pub = test_node.create_publisher(WheelStates, "/wheel_states", qos)
+        deadline = time.monotonic() + 30
+        while (speed_pub.get_subscription_count() < 1 or wheel_pub.get_subscription_count() < 1) and (
+            time.monotonic() < deadline
+        ):
+            time.sleep(0.05)
+        step, _, v, rates, torques = _measurements()[0]
+        speed = GroundSpeed(step=step, speed=v)
+        wheels = WheelStates(step=step, angular_rate=list(rates), brake_torque=list(torques))
+        speed_pub.publish(speed)
+        wheel_pub.publish(wheels)
+        # Only executor turns take the measurements here, never the node's own waiter.
+        deadline = time.monotonic() + 10
+        while len(got) < 2 and time.monotonic() < deadline:
+            node.service_turn(executor)
+            rclpy.spin_once(test_node, timeout_sec=0.01)
+        assert sorted((m.step, m.wheel) for m in got) == [(0, 0), (0, 1)]
+    finally:
+        executor.shutdown()
+        node.destroy_node()

@@ -322,7 +322,17 @@ class EstimatorNode(Node):
                 self._feed()
             turns += 1
             if turns % SERVICE_EVERY == 0 or not taken:
-                executor.spin_once(timeout_sec=0.0)
+                self.service_turn(executor)
+
+    def service_turn(self, executor: SingleThreadedExecutor) -> None:
+        """One executor turn (parameter services, graph events), then feed what it completed.
+
+        The executor also dispatches a measurement that is ready to the same callbacks as the waiter
+        does; if that was the last part of a step, nothing else would feed it in lockstep (the
+        simulator waits for this step's estimate), and the graph stalled until ``stall_timeout``.
+        """
+        executor.spin_once(timeout_sec=0.0)
+        self._feed()
 
     def _publish(self, est: SlipEstimate) -> None:
         msg = self._out[est.wheel]
