@@ -394,8 +394,21 @@ def _await_recorded(bag: Path, last_step: int, config: OpenLoopConfig) -> None:
     if not done:
         raise NodeFailedError(
             "recorder",
-            f"acknowledged {acknowledged_counts(bag)} of at least {expected} within {config.startup_timeout:.0f} s",
+            f"acknowledged {acknowledged_counts(bag)} of at least {expected} within {config.startup_timeout:.0f} s"
+            + _missing_ticks(bag, last_step, decimation),
         )
+
+
+def _missing_ticks(bag: Path, last_step: int, decimation: int) -> str:
+    """``"; /friction_estimate lacks (wheel, step) ..."``: the estimator ticks the bag does not hold, or ``""``."""
+    try:
+        fields = read_bag(bag, ["/friction_estimate"]).topics["/friction_estimate"].fields
+    except (KeyError, OSError, ValueError):
+        return ""
+    held = set(zip(fields["wheel"].tolist(), fields["step"].tolist(), strict=True))
+    missing = [(w, k) for k in range(0, last_step + 1, decimation) for w in (0, 1) if (w, k) not in held]
+    shown = ", ".join(map(str, missing[:20])) + (" ..." if len(missing) > 20 else "")
+    return f"; /friction_estimate lacks (wheel, step) {shown}" if missing else ""
 
 
 # --------------------------------------------------------------------------------------------

@@ -70,9 +70,13 @@ NOTES = {
 }
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ESTIMATE_QOS = QoSProfile(
-    depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
-"""Estimates are latched: a subscription matched a moment after a tick still gets it."""
+"""Estimates are latched: a subscription matched a moment after a tick still gets it.
+
+The writer's history is also what a reliable reader that fell behind is repaired from, so it is as
+deep as the simulator's (2,500 steps of ticks). At depth 100 (250 steps) one CI run's recorder, on a
+loaded machine, never got 2 ticks of an open-loop roll that the brake had received."""
 SPEED, WHEELS = "/ground_speed", "/wheel_states"
 MOVED_ON_STEPS = 50
 """A step still missing a measurement when a topic is this many steps further is fed with the part as NaN.
