@@ -102,10 +102,10 @@ def _ceiling_share(task: tuple[str, str, list[int]]) -> tuple[float, float, floa
     """Run one process's share (landings of ``scenario`` for the seeds, or spins); its (start, end, CPU s)."""
     kind, scenario, seeds = task
     if kind == "landing":
+        from ebrake_common.aircraft import load_aircraft
         from ebrake_controller.closed_loop import run_closed_loop
         from ebrake_controller.parameters import load_controller_config
         from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-        from ebrake_sim.aircraft import load_aircraft
 
         pipeline, config = EstimatorPipeline(load_predictor(), load_aircraft()), load_controller_config(policy="oracle")
     start, cpu = time.perf_counter(), time.process_time()

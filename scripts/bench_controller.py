@@ -31,11 +31,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--policies", nargs="+", default=["mlp", "probe"], choices=POLICIES)
     args = parser.parse_args(argv)
 
+    from ebrake_common.actuator import load_actuator
+    from ebrake_common.aircraft import load_aircraft
     from ebrake_controller.controller import Controller
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-    from ebrake_sim.actuator import load_actuator
-    from ebrake_sim.aircraft import load_aircraft
     from ebrake_sim.plant import LandingConfig, Plant
     from ebrake_sim.runway import load_scenario
 

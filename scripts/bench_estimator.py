@@ -71,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
     import torch
 
+    from ebrake_common.friction import ROADS
     from ebrake_estimator import mc_kernel
     from ebrake_estimator.artifact import DEFAULT_ARTIFACT, load_artifact
     from ebrake_estimator.baseline import baseline_estimate_windows
@@ -80,7 +81,6 @@ def main(argv: list[str] | None = None) -> int:
     from ebrake_estimator.reconstruction import WheelModel, WheelReconstructor
     from ebrake_estimator.rls import RlsTracker
     from ebrake_estimator.window import SlipWindow
-    from ebrake_sim.friction import ROADS
 
     if blas == "threadpoolctl":
         from threadpoolctl import threadpool_limits

@@ -120,10 +120,10 @@ def _command(scenario: str) -> dict:
 
 
 def _in_process(scenario: str) -> dict:
+    from ebrake_common.aircraft import load_aircraft
     from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-    from ebrake_sim.aircraft import load_aircraft
 
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
     config = load_controller_config(policy="mlp")

@@ -114,7 +114,7 @@ def run_probe(out: Path) -> int:
     """The probe process: (step, source ns, received ns) of every probed message, saved to ``out`` at SIGINT.
 
     It waits on its subscriptions directly and takes each message with its DDS info (the
-    mechanism of ``ebrake_sim.wait_set``): an executor turn per message would cost it a third of
+    mechanism of ``ebrake_common.ros.wait_set``): an executor turn per message would cost it a third of
     a core at this rate, taken from the nodes under test. After each wake-up it sleeps
     ``PROBE_BATCH_S`` so that it takes messages in batches instead of waking for every one: the
     stamps it keeps are set by DDS (source: at the publish; reception: by the transport's

@@ -31,7 +31,7 @@ for path in (ROOT / "src" / "ebrake_sim", ROOT / "scripts"):
     if str(path) not in sys.path:
         sys.path.insert(0, str(path))
 
-from ebrake_sim.aircraft import load_aircraft  # noqa: E402
+from ebrake_common.aircraft import load_aircraft  # noqa: E402
 from ebrake_sim.landing import LandingConfig, simulate_landing  # noqa: E402
 from ebrake_sim.laws import ConstantTorque, SlipPI  # noqa: E402
 

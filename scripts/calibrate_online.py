@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ebrake_common.aircraft import load_aircraft
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.calibration import SLIP_BAND_EDGES, Calibration, conformal_bands, fit_max_likelihood
 from ebrake_estimator.ensemble import EnsemblePredictor
@@ -54,7 +55,6 @@ from ebrake_estimator.estimator_artifact import (
 from ebrake_estimator.mc_dropout import McEstimate
 from ebrake_estimator.metrics import LOW_SLIP, coverage, gaussian_nll, rmse
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings
-from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, simulate_landing
 from ebrake_sim.runway import road_scenario
 from ebrake_sim.sinusoid_brake import SinusoidBrake

@@ -44,6 +44,7 @@ for package in ("ebrake_sim", "ebrake_estimator", "ebrake_controller"):
 
 import numpy as np  # noqa: E402
 
+from ebrake_common.aircraft import load_aircraft  # noqa: E402
 from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK  # noqa: E402
 from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
@@ -53,7 +54,6 @@ from ebrake_estimator.artifact_error import ArtifactError  # noqa: E402
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor, make_predictor  # noqa: E402
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
-from ebrake_sim.aircraft import load_aircraft  # noqa: E402
 from ebrake_sim.runway import OFF_FAMILY, load_scenario  # noqa: E402
 from ebrake_tools.report import strict_json  # noqa: E402
 

@@ -40,6 +40,7 @@ matplotlib.use("Agg")  # reports are files; no display is needed or assumed
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ebrake_common.aircraft import AircraftParams, load_aircraft  # noqa: E402
 from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
 from ebrake_estimator.reconstruction import (  # noqa: E402
@@ -48,7 +49,6 @@ from ebrake_estimator.reconstruction import (  # noqa: E402
     Rejection,
     reconstruct_batch,
 )
-from ebrake_sim.aircraft import AircraftParams, load_aircraft  # noqa: E402
 from ebrake_sim.landing import LandingConfig, LandingResult  # noqa: E402
 
 SCENARIOS = ("Dry", "Wet", "Snow", "DSW")

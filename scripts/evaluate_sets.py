@@ -40,6 +40,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ebrake_common.friction import Burckhardt  # noqa: E402
 from ebrake_estimator.api import Estimator, load_estimator  # noqa: E402
 from ebrake_estimator.artifact_error import ArtifactError  # noqa: E402
 from ebrake_estimator.dataset import (  # noqa: E402
@@ -52,7 +53,6 @@ from ebrake_estimator.dataset import (  # noqa: E402
 )
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR, PAPER_ESTIMATOR  # noqa: E402
 from ebrake_estimator.metrics import RELIABILITY_LEVELS, coverage, gaussian_nll, reliability  # noqa: E402
-from ebrake_sim.friction import Burckhardt  # noqa: E402
 
 SLIP_BINS = (0.0, 0.01, 0.02, 0.04, 0.08, 0.15, 0.3, 1.01)
 """Edges of the window-slip bands of the per-band table."""
@@ -71,10 +71,10 @@ def optional(module: str, attr: str) -> object | None:
 
 
 def table_roads(dataset: DatasetConfig) -> dict[str, Burckhardt]:
-    """The table roads (those the cube excludes, when it does), plus ice when ``ebrake_sim.friction`` has the table."""
+    """The table roads (those the cube excludes, when it does), plus ice when ``ebrake_common.friction`` has it."""
     cube = dataset.cube if dataset.cube is not None else CubeConfig()
     roads = dict(cube.excluded_curves())
-    table = optional("ebrake_sim.friction", "TABLE_ROADS")
+    table = optional("ebrake_common.friction", "TABLE_ROADS")
     if isinstance(table, dict) and "ice" in table:
         roads["ice"] = table["ice"]
     return roads

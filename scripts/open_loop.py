@@ -43,15 +43,15 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
+from ebrake_common.aircraft import AircraftParams, load_aircraft  # noqa: E402
+from ebrake_common.friction import Burckhardt  # noqa: E402
+from ebrake_common.ros.wait_set import SubscriptionWaiter  # noqa: E402
 from ebrake_estimator.metrics import LOW_SLIP, summarize  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorSettings  # noqa: E402
 from ebrake_estimator.reconstruction import Rejection, reconstruct_batch  # noqa: E402
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, SimStatus, WheelStates  # noqa: E402
-from ebrake_sim.aircraft import AircraftParams, load_aircraft  # noqa: E402
-from ebrake_sim.friction import Burckhardt  # noqa: E402
 from ebrake_sim.runway import load_scenario  # noqa: E402
 from ebrake_sim.sinusoid_brake import SinusoidBrake  # noqa: E402
-from ebrake_sim.wait_set import SubscriptionWaiter  # noqa: E402
 from ebrake_tools.bag import BagData, acknowledged_counts, read_bag  # noqa: E402
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id  # noqa: E402
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers  # noqa: E402

@@ -104,10 +104,10 @@ def plot(runs: dict, title: str, path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    from ebrake_common.aircraft import load_aircraft
     from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-    from ebrake_sim.aircraft import load_aircraft
 
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
     runs = {

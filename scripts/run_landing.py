@@ -28,8 +28,8 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from ebrake_common.actuator import load_actuator
 from ebrake_controller.setpoint import POLICIES
-from ebrake_sim.actuator import load_actuator
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, actuator_label
 from ebrake_sim.runway import load_scenario
 from ebrake_tools.cli import OneLineParser, seed

@@ -23,6 +23,8 @@ src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -not -na
 if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ]]; then
   echo "[setup] colcon build of src/ (about 20 s)" >&2
   rm -f "$STAMPS/build"
+  # A symlink-install build keeps links to source files; one to a file since moved or deleted stops colcon.
+  if [[ -d "$ROOT/build" ]]; then find "$ROOT/build" -xtype l -delete; fi
   export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" PATH="$VENV/bin:$PATH"
   if ! (cd "$ROOT" && colcon --log-base log build --symlink-install --event-handlers console_cohesion- \
       --cmake-args -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF >"$STAMPS/build.log" 2>&1); then

@@ -8,7 +8,7 @@ Example (the long run of docs/faults.md)::
     python scripts/signal_cycles.py --graph-cycles 60 --orchestrator-cycles 20 --out out/signal_cycles
 
 ``--before`` starts the processes without holding their stop signals during start-up and with the
-recorder given by ``--record-script``: how code without ``ebrake_sim.shutdown`` is measured (source
+recorder given by ``--record-script``: how code without ``ebrake_common.ros.shutdown`` is measured (source
 the other checkout's ``install/setup.bash`` after this one's so its nodes are found first).
 """
 

@@ -241,8 +241,8 @@ def plot_trace(result, title: str, path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    from ebrake_common.aircraft import load_aircraft
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-    from ebrake_sim.aircraft import load_aircraft
 
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
     tables, rows, trace = {}, [], None

@@ -39,13 +39,13 @@ for package in ("ebrake_sim", "ebrake_estimator", "ebrake_controller"):
 
 from campaign import TABLE_I  # noqa: E402
 
+from ebrake_common.actuator import ActuatorParams, load_actuator  # noqa: E402
+from ebrake_common.aircraft import load_aircraft  # noqa: E402
 from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.metrics import MetricSettings, RunMetrics, compute_metrics  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR as DEFAULT_ARTIFACT  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
-from ebrake_sim.actuator import ActuatorParams, load_actuator  # noqa: E402
-from ebrake_sim.aircraft import load_aircraft  # noqa: E402
 from ebrake_sim.plant import LandingConfig  # noqa: E402
 from ebrake_sim.runway import Scenario, load_scenario  # noqa: E402
 

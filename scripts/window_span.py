@@ -16,9 +16,9 @@ import sys
 
 import numpy as np
 
+from ebrake_common.aircraft import load_aircraft
 from ebrake_estimator.estimate import STATUS_DEGRADED, STATUS_OK
 from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.runway import road_scenario
 
 

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from ebrake_common.friction import ROADS, Burckhardt
 from ebrake_estimator.baseline import (
     BaselinePredictor,
     argmax_on_range,
@@ -14,7 +15,6 @@ from ebrake_estimator.baseline import (
     baseline_estimate_windows,
     regressor,
 )
-from ebrake_sim.friction import ROADS, Burckhardt
 
 
 def _admissible(curve: Burckhardt, fitted, low: float, high: float) -> tuple[float, float]:

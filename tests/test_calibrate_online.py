@@ -3,10 +3,10 @@
 import numpy as np
 from calibrate_online import roll_windows
 
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.friction import ROADS
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR, load_estimator_artifact
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.friction import ROADS
 from ebrake_sim.landing import LandingConfig, simulate_landing
 from ebrake_sim.sinusoid_brake import SinusoidBrake
 

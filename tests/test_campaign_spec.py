@@ -9,10 +9,10 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.parameters import load_controller_config
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR as DEFAULT_ARTIFACT
-from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.plant import LandingConfig
 from ebrake_sim.sensors import load_sensors
 from ebrake_tools.campaign.landing import run_landing

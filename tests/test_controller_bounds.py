@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from ebrake_common.actuator import load_actuator
+from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.controller import Controller
 from ebrake_controller.interfaces import MODE_NAMES, Measurement, SlipEstimate
 from ebrake_controller.parameters import load_controller_config
 from ebrake_controller.setpoint import POLICIES
-from ebrake_sim.actuator import load_actuator
-from ebrake_sim.aircraft import load_aircraft
 
 AIRCRAFT = load_aircraft()
 ACTUATOR = load_actuator()

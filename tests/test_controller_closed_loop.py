@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import torch
 
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.friction import road
 from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.interfaces import MODE_REGULATING, STATUS_DEGRADED, STATUS_OK, STATUS_WARMING_UP
 from ebrake_controller.metrics import compute_metrics
@@ -13,8 +15,6 @@ from ebrake_controller.parameters import load_controller_config
 from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
 from ebrake_estimator.model import SlipMLP
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.friction import road
 
 
 def steady(result, start: float = 1.0) -> np.ndarray:

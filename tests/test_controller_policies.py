@@ -9,14 +9,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ebrake_common.actuator import load_actuator
+from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.controller import Controller
 from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, STATUS_OK, Measurement, SlipEstimate
 from ebrake_controller.kalman import RandomWalkKalman
 from ebrake_controller.parameters import load_controller_config
 from ebrake_controller.setpoint import ESTIMATE_POLICIES, POLICIES, SetpointParams, SetpointPolicy
-from ebrake_sim.actuator import load_actuator
-from ebrake_sim.aircraft import load_aircraft
 
 DT = 1e-3
 
@@ -153,8 +153,8 @@ def test_rls_policy_refuses_an_mlp_estimator_and_unknown_policies_are_refused():
 
 
 def test_default_conservative_setpoint_keeps_most_of_the_peak_friction_on_every_family_road() -> None:
+    from ebrake_common.friction import ROADS
     from ebrake_controller.parameters import load_controller_config
-    from ebrake_sim.friction import ROADS
 
     lam_c = load_controller_config(policy="uncertainty_aware").setpoint.conservative_setpoint
     # The policy brakes at lambda_c when it does not trust the estimate: whatever the road, little friction lost.

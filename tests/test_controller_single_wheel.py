@@ -13,13 +13,13 @@ from dataclasses import replace
 
 import pytest
 
+from ebrake_common.actuator import ActuatorParams
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.friction import road
 from ebrake_controller.controller import Controller
 from ebrake_controller.interfaces import MODE_REGULATING, Measurement
 from ebrake_controller.parameters import load_controller_config
 from ebrake_controller.sliding_mode import SlidingModeGains, SlidingModeLaw
-from ebrake_sim.actuator import ActuatorParams
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.friction import road
 
 AIRCRAFT = load_aircraft()
 R, J = AIRCRAFT.wheel_radius, AIRCRAFT.wheel_inertia

@@ -7,6 +7,8 @@ from dataclasses import replace
 
 import pytest
 
+from ebrake_common.actuator import load_actuator
+from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.controller import Controller, ControllerConfig
 from ebrake_controller.interfaces import (
     MODE_FALLBACK,
@@ -25,8 +27,6 @@ from ebrake_controller.parameters import load_controller_config
 from ebrake_controller.pilot import PilotDemand
 from ebrake_controller.setpoint import SetpointParams, SetpointPolicy
 from ebrake_controller.sliding_mode import SlidingModeGains
-from ebrake_sim.actuator import load_actuator
-from ebrake_sim.aircraft import load_aircraft
 
 AIRCRAFT = load_aircraft()
 ACTUATOR = load_actuator()

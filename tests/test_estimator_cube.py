@@ -7,6 +7,8 @@ from dataclasses import asdict, replace
 import numpy as np
 import pytest
 
+from ebrake_common import friction
+from ebrake_common.friction import Burckhardt
 from ebrake_estimator.dataset import (
     DATASET_CONFIGS,
     EXCLUDED_ROADS,
@@ -17,8 +19,6 @@ from ebrake_estimator.dataset import (
     physical_coordinates,
     physical_curve,
 )
-from ebrake_sim import friction
-from ebrake_sim.friction import Burckhardt
 
 CUBE = DATASET_CONFIGS["cube"]
 SMALL = replace(CUBE, n_train=300, n_val=50, n_test=50, windows_per_curve=20)
@@ -83,7 +83,7 @@ def test_neighbourhoods_of_the_table_roads_are_excluded_from_every_split() -> No
 def test_excluded_roads_are_the_standard_table() -> None:
     table = getattr(friction, "TABLE_ROADS", None)
     if table is None:
-        pytest.skip("ebrake_sim.friction.TABLE_ROADS not on this branch yet")
+        pytest.skip("ebrake_common.friction.TABLE_ROADS not on this branch yet")
     for name, b1, b2, b3 in EXCLUDED_ROADS:
         assert asdict(table[name]) == {"b1": b1, "b2": b2, "b3": b3}
     assert set(table) - {name for name, *_ in EXCLUDED_ROADS} == {"ice"}

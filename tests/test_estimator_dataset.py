@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from ebrake_common.friction import ROADS, Burckhardt
 from ebrake_estimator import dataset
 from ebrake_estimator.dataset import (
     DATASET_CONFIGS,
@@ -17,7 +18,6 @@ from ebrake_estimator.dataset import (
     path_curve,
     road_windows,
 )
-from ebrake_sim.friction import ROADS, Burckhardt
 
 SMALL = DatasetConfig(name="small", n_train=4, n_val=1, n_test=1, points=200, seed=3)
 

@@ -7,13 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ebrake_common.friction import Burckhardt
 from ebrake_estimator.calibration import SLIP_BAND_EDGES, Calibration
 from ebrake_estimator.dataset import DATASET_CONFIGS, build_split, curve_splits, curve_windows, physical_curve
 from ebrake_estimator.ensemble import EnsemblePredictor
 from ebrake_estimator.model import MlpConfig, mlp_weights
 from ebrake_estimator.ood import OodModel, envelope, fit_spread_scales
 from ebrake_estimator.training import TrainingConfig, train
-from ebrake_sim.friction import Burckhardt
 
 DATA = replace(DATASET_CONFIGS["cube"], n_train=100, n_val=40, n_test=40, windows_per_curve=30)
 GRID = np.linspace(0.0, 1.0, 201)

@@ -7,9 +7,9 @@ import math
 import numpy as np
 from eval_reconstruction import braked_landing, evaluate_landing, lag_samples
 
+from ebrake_common.actuator import load_actuator
+from ebrake_common.aircraft import load_aircraft
 from ebrake_estimator.reconstruction import ReconstructionConfig
-from ebrake_sim.actuator import load_actuator
-from ebrake_sim.aircraft import load_aircraft
 
 AIRCRAFT = load_aircraft()
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from ebrake_sim.log_throttle import LogThrottle
+from ebrake_common.log_throttle import LogThrottle
 
 
 class FakeClock:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
+from ebrake_common.friction import road
 from ebrake_estimator.derivative_filter import FilteredDifferentiator, filter_batch
 from ebrake_estimator.reconstruction import (
     ReconstructionConfig,
@@ -16,7 +17,6 @@ from ebrake_estimator.reconstruction import (
     WheelReconstructor,
     reconstruct_batch,
 )
-from ebrake_sim.friction import road
 
 TAU = 0.01
 H = 1e-3

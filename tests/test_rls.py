@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from ebrake_common.friction import ROADS, TABLE_ROADS, Burckhardt
 from ebrake_estimator.baseline import regressor
 from ebrake_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from ebrake_estimator.rls import RlsConfig, RlsPredictor, RlsTracker, rls_window_estimates, rls_window_fit
-from ebrake_sim.friction import ROADS, TABLE_ROADS, Burckhardt
 
 H = 1e-3
 
@@ -207,9 +207,9 @@ def test_predictor_runs_the_offline_fit_and_validates():
 
 
 def test_pipeline_kind_rls_streams_every_valid_pair_into_its_wheel_tracker():
+    from ebrake_common.aircraft import load_aircraft
     from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, make_predictor
     from ebrake_estimator.reconstruction import WheelReconstructor
-    from ebrake_sim.aircraft import load_aircraft
     from ebrake_sim.plant import Plant
 
     aircraft = load_aircraft()

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from ebrake_sim.actuator import ActuatorParams, load_actuator
+from ebrake_common.actuator import ActuatorParams, load_actuator
 
 
 def _integrate(params: ActuatorParams, torque: float, command: float, duration: float, h: float = 1e-5) -> float:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ebrake_sim.friction import ROADS
+from ebrake_common.friction import ROADS
 
 # Published optimal slips (DESIGN.md / section II-A): dry 0.170, wet 0.131, snow 0.060.
 PUBLISHED_OPTIMAL_SLIP = {"dry": 0.170, "wet": 0.131, "snow": 0.060}

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ebrake_sim.friction import ROADS, TABLE_ROADS, Burckhardt, road
+from ebrake_common.friction import ROADS, TABLE_ROADS, Burckhardt, road
 from ebrake_sim.friction_law import FrictionLaw, grid_peak
 from ebrake_sim.kiencke import KIENCKE_ROADS, Kiencke
 from ebrake_sim.magic_formula import MAGIC_FORMULA_ROADS, Pacejka

@@ -8,9 +8,9 @@ import math
 import pytest
 import yaml
 
-from ebrake_sim.actuator import ActuatorParams, load_actuator
-from ebrake_sim.aircraft import default_aircraft_file, load_aircraft
-from ebrake_sim.friction import ROADS
+from ebrake_common.actuator import ActuatorParams, load_actuator
+from ebrake_common.aircraft import default_aircraft_file, load_aircraft
+from ebrake_common.friction import ROADS
 from ebrake_sim.plant import LandingConfig
 from ebrake_sim.sensors import SensorParams, load_sensors
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.integrate import simpson
 
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.friction import ROADS
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.friction import ROADS
 from ebrake_sim.landing import LandingConfig, LandingRecorder, LandingResult, Plant, simulate_landing
 from ebrake_sim.laws import ConstantTorque, SlipPI
 from ebrake_sim.runway import load_scenario

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.friction import TABLE_ROADS
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.friction import TABLE_ROADS
 from ebrake_sim.kiencke import KIENCKE_ROADS
 from ebrake_sim.landing import LandingConfig, Plant, simulate_landing
 from ebrake_sim.laws import ConstantTorque, SlipPI

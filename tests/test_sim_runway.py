@@ -6,11 +6,11 @@ import time
 
 import pytest
 
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.friction import ROADS
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.friction import ROADS
+from ebrake_common.yamlio import MAX_YAML_BYTES
 from ebrake_sim.plant import LandingConfig
 from ebrake_sim.runway import OFF_FAMILY, Scenario, Segment, list_scenarios, load_scenario
-from ebrake_sim.yamlio import MAX_YAML_BYTES
 
 TABLE_I = ["Snow", "Wet", "Dry", "SDS", "SWS", "SWD", "DW", "WSW", "WDW", "WDS", "WD", "DSD", "DWD", "DSW", "SD"]
 LETTER = {"S": "snow", "W": "wet", "D": "dry"}
@@ -168,7 +168,7 @@ def test_off_family_scenarios_load_with_their_laws(name):
 
 
 def test_road_scenario_takes_a_shipped_scenario_or_one_named_surface_under_both_wheels() -> None:
-    from ebrake_sim.friction import TABLE_ROADS
+    from ebrake_common.friction import TABLE_ROADS
     from ebrake_sim.runway import road_scenario
 
     assert road_scenario("DSW") == load_scenario("DSW")

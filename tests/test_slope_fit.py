@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ebrake_sim.slope_fit import slope_and_z
+from ebrake_common.slope_fit import slope_and_z
 
 
 def _centred(u, x, y):

@@ -8,12 +8,12 @@ import re
 import numpy as np
 import pytest
 
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.friction import TABLE_ROADS
 from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.parameters import load_controller_config
 from ebrake_controller.slope_probe import ProbeParams, SlopeProbe
 from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.friction import TABLE_ROADS
 
 DT = 1e-3
 TORQUE_PER_MU = 0.4 * 60e3
@@ -129,9 +129,9 @@ def test_off_the_family_the_probe_brakes_shorter_than_its_estimate(pipeline):
 
 def test_the_command_status_names_the_probe_offset(pipeline):
     """A user echoing /brake_command sees what the probe changed: the offset is in each regulating wheel's status."""
+    from ebrake_common.actuator import load_actuator
     from ebrake_controller.controller import Controller
     from ebrake_controller.interfaces import Measurement, SlipEstimate
-    from ebrake_sim.actuator import load_actuator
 
     controller = Controller(load_controller_config(policy="probe"), load_aircraft(), load_actuator())
     estimates = [

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ebrake_sim.stall import stall_message, stalled_node
+from ebrake_common.stall import stall_message, stalled_node
 
 
 def test_stall_line_names_the_publisher_of_the_missing_topic_and_reads_back():

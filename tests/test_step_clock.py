@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ebrake_sim.input_guard import StepClock
+from ebrake_common.ros.input_guard import StepClock
 from ebrake_sim.plant import LandingConfig
 
 

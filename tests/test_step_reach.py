@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ebrake_sim.step_reach import StepReach
+from ebrake_common.step_reach import StepReach
 
 
 class FakeClock:

@@ -3,8 +3,8 @@
 import numpy as np
 from window_span import SpanRecorder
 
+from ebrake_common.aircraft import load_aircraft
 from ebrake_estimator.pipeline import load_predictor
-from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, simulate_landing
 
 

@@ -37,7 +37,7 @@ def _stamp(msg, step: int, rate_hz: float) -> None:
 
 
 def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: list[str] | None = None) -> int:
-    """Run the attacker node until stopped (``ebrake_sim.shutdown``; the flooding kinds send ``count`` messages).
+    """Run the attacker node until stopped (``ebrake_common.ros.shutdown``; the flooding kinds send ``count`` messages).
 
     Returns
     -------
@@ -48,8 +48,8 @@ def run_attacker(kind: str, count: int, rate_hz: float, summary: Path, args: lis
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    from ebrake_common.ros.shutdown import run_node
     from ebrake_msgs.msg import BrakeCommand, GroundSpeed, WheelStates
-    from ebrake_sim.shutdown import run_node
 
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     sent = {"messages": 0, "first_step": -1, "last_step": -1}

@@ -129,14 +129,14 @@ def _shift_stamp(stamp, seconds: float) -> None:
 
 
 def run_injector(config_path: Path, args: list[str] | None = None) -> int:
-    """Run the injector node until SIGINT, SIGTERM or SIGHUP; returns the exit status (``ebrake_sim.shutdown``)."""
+    """Run the injector node until SIGINT, SIGTERM or SIGHUP; returns the exit status (as ``run_node``)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+    from ebrake_common.ros.shutdown import run_node
     from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, WheelStates
-    from ebrake_sim.shutdown import run_node
 
     cfg = json.loads(Path(config_path).read_text())
     faults = [FaultSpec(**f) for f in cfg["faults"]]

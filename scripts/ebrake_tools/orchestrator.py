@@ -28,11 +28,11 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
+from ebrake_common.stall import STALL_EXIT, stalled_node
 from ebrake_controller.setpoint import POLICIES
 from ebrake_msgs.msg import BrakeCommand, SimStatus, WheelStates
 from ebrake_sim.actuator_presets import check_preset_name
 from ebrake_sim.plant import LandingConfig
-from ebrake_sim.stall import STALL_EXIT, stalled_node
 from ebrake_tools.bag import acknowledged_counts
 from ebrake_tools.completeness import TopicLoss, bag_losses
 from ebrake_tools.domain import apply_to_current_process, reserve_domain_id

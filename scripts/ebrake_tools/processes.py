@@ -84,7 +84,7 @@ class NodeProcess:
         File receiving the child's stdout and stderr; None inherits ours.
     hold_stop_signals : bool
         Start the child with SIGINT, SIGTERM and SIGHUP blocked, for a program that unblocks them
-        once it handles them (every ebrake node and the recorder: ``ebrake_sim.shutdown``). A stop
+        once it handles them (every ebrake node and the recorder: ``ebrake_common.ros.shutdown``). A stop
         sent during its imports then waits for it instead of ending it with a traceback; a program
         that never unblocks them could only be killed.
     """

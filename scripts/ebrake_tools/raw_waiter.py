@@ -5,7 +5,7 @@ Python (it rebuilds its wait set over every entity of the node and dispatches on
 turn), which at the graph's ~6,000 messages/s took most of a core. Here one wait covers every
 subscription and its QoS events, and each wake-up drains every subscription until it is empty,
 so the per-message cost is one ``take_message`` and one tuple. The multi-subscription, raw
-sibling of ``ebrake_sim.wait_set.SubscriptionWaiter``.
+sibling of ``ebrake_common.ros.wait_set.SubscriptionWaiter``.
 """
 
 from __future__ import annotations

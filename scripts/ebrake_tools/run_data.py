@@ -136,7 +136,7 @@ def pilot_profile():
 
 def max_actuator_torque() -> float:
     """The actuator's max_torque of the shipped aircraft file, N m."""
-    from ebrake_sim.actuator import load_actuator
+    from ebrake_common.actuator import load_actuator
 
     return float(load_actuator().max_torque)
 
@@ -178,10 +178,10 @@ def bound_violation(data: RunData, skip: set[int] | frozenset = frozenset()) -> 
 
 def reference_commands(scenario: str, seed: int, max_time: float, policy: str = "mlp") -> np.ndarray:
     """Commands of the fault-free in-process closed loop for the same run, (K + 1, 2) N m."""
+    from ebrake_common.aircraft import load_aircraft
     from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-    from ebrake_sim.aircraft import load_aircraft
     from ebrake_sim.landing import LandingConfig
 
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())

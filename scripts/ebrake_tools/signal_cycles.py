@@ -106,7 +106,7 @@ def graph_cycle(
     The moment is drawn from [0, ``max_delay``] s after the process started or, with ``from_ready``,
     after its first log line (each node logs once it is constructed, the recorder once it records).
     ``hold=False`` starts them without ``NodeProcess.hold_stop_signals`` and ``record_script`` may name
-    another checkout's recorder: how the code before ``ebrake_sim.shutdown`` is measured.
+    another checkout's recorder: how the code before ``ebrake_common.ros.shutdown`` is measured.
     """
     workdir.mkdir(parents=True, exist_ok=True)
     sim_params = {"scenario": "Dry", "max_time": 1.0, "min_subscribers": 2, "start_timeout": 60.0}

@@ -19,12 +19,12 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
+from ebrake_common.actuator import load_actuator
+from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.controller import Controller
 from ebrake_controller.controller_node import ESTIMATE_QOS, TRUTH_AHEAD_STEPS, ControllerNode
 from ebrake_controller.parameters import load_controller_config
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, SimStatus, WheelStates
-from ebrake_sim.actuator import load_actuator
-from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import LandingConfig, Measurement, Plant, simulate_landing
 from ebrake_sim.laws import SlipPI
 from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers

@@ -9,10 +9,10 @@ import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ebrake_common.aircraft import load_aircraft
 from ebrake_estimator.estimate import STATUS_OK, STATUS_WARMING_UP, USABLE_STATUSES
 from ebrake_estimator.pipeline import EstimatorPipeline, make_predictor
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
-from ebrake_sim.aircraft import load_aircraft
 from ebrake_sim.landing import simulate_landing
 from ebrake_sim.laws import SlipPI
 from ebrake_sim.plant import LandingConfig
@@ -73,7 +73,7 @@ def test_node_estimates_equal_the_core_and_reject_bad_pairs(ros_env, test_node, 
     assert len(got) == expected_ticks
 
     # The same measurements through the core, with the step the node saw corrupted the same way.
-    from ebrake_sim.sensors import Measurement
+    from ebrake_common.measurement import Measurement
 
     pipeline = EstimatorPipeline(make_predictor(kind), load_aircraft())
     pipeline.reset(SEED)

@@ -324,9 +324,9 @@ def _wall_clock_controller():
 
 def _reference_torques(node, steps: list[int]) -> list[tuple[float, float]]:
     """The core alone answering ``steps`` in turn: what the node must send for them."""
+    from ebrake_common.measurement import Measurement
     from ebrake_controller.controller import Controller
     from ebrake_sim.plant import LandingConfig
-    from ebrake_sim.sensors import Measurement
 
     core = Controller(node.core.config, node.core.aircraft, node.core.actuator)
     dt = LandingConfig(rate_hz=1000.0).dt  # a step's sim time is the plant's k * dt, as the node takes it

@@ -1,8 +1,10 @@
-"""The run-time paths of the orchestrator and of the simulator and controller nodes import neither torch nor scipy.
+"""What the run-time paths import: no torch or scipy where unused, no simulator in the estimator and controller.
 
-Both take seconds to import and neither is used there (torch is for training, scipy for calibration), so pulling
-them back in (one import of a training or calibration module) would put seconds before the first step of every
-run. A wrong command-line argument is reported before rclpy is imported.
+Torch and scipy take seconds to import and neither is used on the orchestrator's or the simulator's and
+controller nodes' paths (torch is for training, scipy for calibration), so pulling them back in (one import of
+a training or calibration module) would put seconds before the first step of every run. A wrong command-line
+argument is reported before rclpy is imported. The estimator and controller nodes share what they need with
+the simulator through ebrake_common, so a brake computer runs them without the simulator installed.
 """
 
 from __future__ import annotations
@@ -35,6 +37,14 @@ def _env() -> dict[str, str]:
 @pytest.mark.parametrize("module", RUN_TIME_MODULES)
 def test_run_time_module_imports_no_torch_or_scipy(module):
     code = f"import sys, {module}; print(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == [], f"{module} imports {proc.stdout.split()}"
+
+
+@pytest.mark.parametrize("module", ["ebrake_estimator.estimator_node", "ebrake_controller.controller_node"])
+def test_estimator_and_controller_nodes_import_nothing_of_the_simulator(module):
+    code = f"import sys, {module}; print(' '.join(m for m in sys.modules if m.split('.')[0] == 'ebrake_sim'))"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env(), timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.split() == [], f"{module} imports {proc.stdout.split()}"

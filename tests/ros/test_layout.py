@@ -10,7 +10,8 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory, get_packages_with_prefixes
 
 ROOT = Path(__file__).resolve().parents[2]
-PYTHON_PACKAGES = ["ebrake_sim", "ebrake_estimator", "ebrake_controller"]
+NODE_PACKAGES = ["ebrake_sim", "ebrake_estimator", "ebrake_controller"]
+PYTHON_PACKAGES = ["ebrake_common", *NODE_PACKAGES]
 ALL_PACKAGES = ["ebrake_msgs", *PYTHON_PACKAGES]
 
 
@@ -31,7 +32,7 @@ def test_package_is_in_ament_index_with_manifest(package):
     assert root.findtext("license") == "Apache-2.0"
 
 
-@pytest.mark.parametrize("package", PYTHON_PACKAGES)
+@pytest.mark.parametrize("package", NODE_PACKAGES)
 def test_executables_are_where_ros2_run_looks(package):
     scripts = console_scripts(package)
     assert scripts, f"{package} declares no console script"
@@ -54,7 +55,7 @@ def test_python_package_manifest_lists_its_imports(package):
     """Every ebrake package a package imports is an exec_depend of its package.xml."""
     root = ET.parse(ROOT / "src" / package / "package.xml").getroot()
     depends = {e.text for e in root.iter() if e.tag in ("exec_depend", "depend")}
-    sources = "\n".join(p.read_text() for p in (ROOT / "src" / package / package).glob("*.py"))
+    sources = "\n".join(p.read_text() for p in (ROOT / "src" / package / package).rglob("*.py"))
     for other in ALL_PACKAGES:
         if other != package and (f"from {other}" in sources or f"import {other}" in sources):
             assert other in depends, f"{package} imports {other} but package.xml does not depend on it"

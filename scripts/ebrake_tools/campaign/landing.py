@@ -23,11 +23,11 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ebrake_common.aircraft import AircraftParams
 from ebrake_controller.closed_loop import ClosedLoopResult, run_closed_loop
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK
 from ebrake_controller.metrics import MetricSettings, RunMetrics, compute_metrics
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor
-from ebrake_sim.aircraft import AircraftParams
 from ebrake_tools.campaign.parameters import Resolved, resolve
 from ebrake_tools.campaign.registry import scenario_file
 from ebrake_tools.campaign.spec import Landing, file_sha256

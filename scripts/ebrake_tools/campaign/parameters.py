@@ -3,9 +3,9 @@
 Names (``docs/campaign.md``):
 
 ``aircraft.<field>``
-    A field of :class:`~ebrake_sim.aircraft.AircraftParams` (``aircraft.mass``, ...).
+    A field of :class:`~ebrake_common.aircraft.AircraftParams` (``aircraft.mass``, ...).
 ``actuator.<field>``, ``actuator.preset``
-    A field of :class:`~ebrake_sim.actuator.ActuatorParams`, or a named preset of the code
+    A field of :class:`~ebrake_common.actuator.ActuatorParams`, or a named preset of the code
     (:func:`~ebrake_tools.campaign.registry.actuator_presets`); the preset is applied first.
 ``sensors.<field>``, ``sensors.noise_scale``
     A field of :class:`~ebrake_sim.sensors.SensorParams`, or a factor (>= 0) on the three noise
@@ -32,11 +32,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
+from ebrake_common.actuator import ActuatorParams, load_actuator
+from ebrake_common.aircraft import AircraftParams, load_aircraft
 from ebrake_controller.controller import ControllerConfig
 from ebrake_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ebrake_controller.parameters import config_from_parameters, read_parameters
-from ebrake_sim.actuator import ActuatorParams, load_actuator
-from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.plant import LandingConfig
 from ebrake_sim.sensors import SensorParams, load_sensors
 from ebrake_tools.campaign.registry import actuator_presets

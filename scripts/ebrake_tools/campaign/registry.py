@@ -13,8 +13,8 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
+from ebrake_common.actuator import ActuatorParams
 from ebrake_sim import runway
-from ebrake_sim.actuator import ActuatorParams
 
 TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
 """Table I of Crocetti et al. 2021, in the table's order (the scenario names of scripts/campaign.py)."""

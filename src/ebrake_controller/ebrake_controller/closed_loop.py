@@ -20,6 +20,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ebrake_common.aircraft import AircraftParams, load_aircraft
 from ebrake_controller.controller import Controller, ControllerConfig
 from ebrake_controller.interfaces import WHEELS
 from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND
@@ -27,7 +28,6 @@ from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.pipeline import EstimatorPipeline
 from ebrake_estimator.rls import RlsPredictor
 from ebrake_sim.actuator_presets import actuator_label, actuator_preset, resolve_actuator
-from ebrake_sim.aircraft import AircraftParams, load_aircraft
 from ebrake_sim.landing import LandingRecorder, LandingResult
 from ebrake_sim.plant import REASON_DIVERGED, LandingConfig, Plant
 from ebrake_sim.runway import Scenario, load_scenario
@@ -152,7 +152,7 @@ def run_closed_loop(
         Estimator core; required by the ``mlp`` and ``uncertainty_aware`` policies. It is
         reset (and its MC dropout reseeded with ``seed``) before the run.
     aircraft : AircraftParams, optional
-        Plant and controller model; default ``config/p180.yaml`` of ebrake_sim.
+        Plant and controller model; default ``config/p180.yaml`` of ebrake_common.
     landing_config : LandingConfig, optional
         Step rate, stop speed, actuator, sensors; default ``LandingConfig()`` with the actuator
         of the scenario file's ``actuator`` preset if it names one. A given config is used as is

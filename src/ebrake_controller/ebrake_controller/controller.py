@@ -25,6 +25,8 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from ebrake_common.actuator import ActuatorParams
+from ebrake_common.aircraft import AircraftParams
 from ebrake_controller.friction_observer import TireTorqueObserver
 from ebrake_controller.interfaces import (
     MODE_NAMES,
@@ -40,8 +42,6 @@ from ebrake_controller.pilot import PilotDemand
 from ebrake_controller.setpoint import SetpointParams, SetpointPolicy
 from ebrake_controller.sliding_mode import SlidingModeGains, SlidingModeLaw
 from ebrake_controller.slope_probe import ProbeParams, SlopeProbe
-from ebrake_sim.actuator import ActuatorParams
-from ebrake_sim.aircraft import AircraftParams
 
 WHEEL_NAMES = ("left", "right")
 

@@ -11,7 +11,7 @@ in-process closed loop runs). For plant step k it waits until it has
 then publishes the command answering step k. In lockstep this makes the graph compute what
 the in-process loop computes, whatever the load: with ``input_wait`` 0 (the default) the node
 waits for each of them however late it is, and if one has not come within ``stall_timeout``
-wall seconds it logs the node that publishes it (:mod:`ebrake_sim.stall`) and exits with
+wall seconds it logs the node that publishes it (:mod:`ebrake_common.stall`) and exits with
 ``STALL_EXIT`` instead of answering without it. The rest of this paragraph is the bounded wait
 of wall-clock runs and of fault injection in lockstep (``input_wait`` > 0, which makes the run
 depend on load). What did not arrive within ``input_wait`` is treated as missing: a missing
@@ -39,7 +39,7 @@ below the simulator's 0.5 s ``lockstep_timeout`` (once more, 0.25 s, at the firs
 of the outage if it is a later step); then ``lost_input_wait`` (2 ms) per step until the data
 comes in time again, when regulation resumes by itself.
 
-Every input is checked before it reaches the core (:mod:`ebrake_sim.input_guard`): a message
+Every input is checked before it reaches the core (:mod:`ebrake_common.ros.input_guard`): a message
 whose stamp does not match its step (``rate_hz``: stale, in the future, jumping back), a
 duplicate, out-of-order or late step, a measured value outside ``limits.*`` (NaN, inf,
 negative, absurd) or an estimate that is not a finite slip in (0, 1) with sigma >= 0 is
@@ -67,15 +67,12 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
-from ebrake_controller.controller import Controller
-from ebrake_controller.parameters import PARAMETERS, config_from_parameters, read_parameters
-from ebrake_controller.setpoint import ESTIMATE_POLICIES
-from ebrake_estimator.estimate import STATUS_INVALID, USABLE_STATUSES, SlipEstimate
-from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, WheelStates
-from ebrake_sim.actuator import load_actuator
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.clock_guard import clock_problem, guard_time_source
-from ebrake_sim.input_guard import (
+from ebrake_common.actuator import load_actuator
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.log_throttle import LogThrottle
+from ebrake_common.measurement import Measurement
+from ebrake_common.ros.clock_guard import clock_problem, guard_time_source
+from ebrake_common.ros.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
     StepClock,
@@ -88,13 +85,16 @@ from ebrake_sim.input_guard import (
     stamp_seconds,
     step_problem,
 )
-from ebrake_sim.log_throttle import LogThrottle
-from ebrake_sim.sensors import Measurement
-from ebrake_sim.shutdown import run_node
-from ebrake_sim.stall import STALL_EXIT, stall_message
-from ebrake_sim.startup_parameters import declare_checked
-from ebrake_sim.step_reach import StepReach
-from ebrake_sim.wait_set import SubscriptionWaiter
+from ebrake_common.ros.shutdown import run_node
+from ebrake_common.ros.startup_parameters import declare_checked
+from ebrake_common.ros.wait_set import SubscriptionWaiter
+from ebrake_common.stall import STALL_EXIT, stall_message
+from ebrake_common.step_reach import StepReach
+from ebrake_controller.controller import Controller
+from ebrake_controller.parameters import PARAMETERS, config_from_parameters, read_parameters
+from ebrake_controller.setpoint import ESTIMATE_POLICIES
+from ebrake_estimator.estimate import STATUS_INVALID, USABLE_STATUSES, SlipEstimate
+from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, WheelStates
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ESTIMATE_QOS = QoSProfile(
@@ -254,7 +254,7 @@ class ControllerNode(Node):
         self._pending: _Pending | None = None
         self._answered = -1
         # The plant passes an unanswered step only after its lockstep_timeout (>= 1 ms), or one a period in wall
-        # clock; a measurement, tick or truth beyond that since the last answer is forged (ebrake_sim.step_reach).
+        # clock; a measurement, tick or truth beyond that since the last answer is forged (ebrake_common.step_reach).
         self._reach = (
             StepReach(1.0 / MIN_LOCKSTEP_TIMEOUT_S, 1)
             if self._lockstep

@@ -1,6 +1,6 @@
 """What the controller core takes in and gives out, free of ROS.
 
-In: the simulator's :class:`~ebrake_sim.sensors.Measurement` (step, time, speed, wheel
+In: :class:`~ebrake_common.measurement.Measurement` (step, time, speed, wheel
 rates, applied torques: the fields of ``GroundSpeed`` + ``WheelStates``) and the
 estimator's :class:`~ebrake_estimator.estimate.SlipEstimate` (the fields of
 ``FrictionEstimate`` a consumer uses), the same types the simulator and estimator cores
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ebrake_common.measurement import Measurement
 from ebrake_estimator.estimate import (
     STATUS_DEGRADED,
     STATUS_INVALID,
@@ -22,7 +23,6 @@ from ebrake_estimator.estimate import (
     USABLE_STATUSES,
     SlipEstimate,
 )
-from ebrake_sim.sensors import Measurement
 
 __all__ = [
     "LEFT",

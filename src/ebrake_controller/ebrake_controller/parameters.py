@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 
 import yaml
 
+from ebrake_common.paths import data_dir
 from ebrake_controller.controller import ControllerConfig
 from ebrake_controller.pilot import PilotDemand
 from ebrake_controller.setpoint import POLICIES, SetpointParams
@@ -35,21 +36,7 @@ def default_parameter_file() -> Path:
     FileNotFoundError
         If neither the source tree nor the ament index has it.
     """
-    source = Path(__file__).resolve().parents[1] / "config" / FILE_NAME
-    if source.is_file():
-        return source
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-    except ImportError:
-        raise FileNotFoundError(
-            f"no config/{FILE_NAME} next to {PACKAGE} and ament_index_python is not importable"
-        ) from None
-    try:
-        return Path(get_package_share_directory(PACKAGE)) / "config" / FILE_NAME
-    except PackageNotFoundError:
-        raise FileNotFoundError(
-            f"no config/{FILE_NAME} next to {PACKAGE} and {PACKAGE} is not in the ament index"
-        ) from None
+    return data_dir(PACKAGE, "config") / FILE_NAME
 
 
 class ParameterSpec(NamedTuple):

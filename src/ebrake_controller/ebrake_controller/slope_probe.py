@@ -38,9 +38,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ebrake_common.checks import check_number
+from ebrake_common.slope_fit import slope_and_z
 from ebrake_controller.interfaces import WHEELS
-from ebrake_sim.checks import check_number
-from ebrake_sim.slope_fit import slope_and_z
 
 TIME_TOLERANCE = 1e-9
 """Slack, s, in comparing sim times k dt with the half period (both are sums of floats)."""

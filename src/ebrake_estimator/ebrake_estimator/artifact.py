@@ -9,6 +9,7 @@ from typing import Any
 
 import torch
 
+from ebrake_common.paths import data_dir
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.calibration import Calibration
 from ebrake_estimator.model import MlpConfig, SlipMLP
@@ -18,8 +19,8 @@ __all__ = ["DEFAULT_ARTIFACT", "FORMAT", "FORMAT_VERSION", "ArtifactError", "Sli
 
 FORMAT = "ebrake.slip_mlp"
 FORMAT_VERSION = 1
-DEFAULT_ARTIFACT = Path(__file__).resolve().parent.parent / "models" / "slip_mlp.pt"
-"""The committed artifact in the source tree (``src/ebrake_estimator/models/slip_mlp.pt``)."""
+DEFAULT_ARTIFACT = data_dir("ebrake_estimator", "models") / "slip_mlp.pt"
+"""The committed artifact (``src/ebrake_estimator/models/slip_mlp.pt``, or the installed copy)."""
 MAX_ARTIFACT_BYTES = 64 * 2**20
 """Largest file read as an artifact, bytes (the committed one is 16 kB): a wrong path costs a check, not a load."""
 

@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ebrake_sim.friction import ROADS, Burckhardt
+from ebrake_common.friction import ROADS, Burckhardt
 
 
 def _log_params(curve: Burckhardt) -> np.ndarray:
@@ -111,7 +111,7 @@ EXCLUDED_ROADS: tuple[tuple[str, float, float, float], ...] = (
 )
 """Roads of the standard Burckhardt table (Kiencke & Nielsen) kept out of the cube's curves, (name, b1, b2, b3).
 
-Decimal settings, so they go into the provenance hash as written; ``ebrake_sim.friction.TABLE_ROADS`` holds
+Decimal settings, so they go into the provenance hash as written; ``ebrake_common.friction.TABLE_ROADS`` holds
 the same roads (a test keeps the two equal). Ice (b3 = 0) has no interior peak and no lambda*, so it is
 not a training target and needs no hole: it is an out-of-distribution probe of the evaluation.
 """

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ebrake_common.paths import data_dir
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.calibration import Calibration
 from ebrake_estimator.dataset import DatasetConfig
@@ -27,7 +28,8 @@ from ebrake_estimator.ood import OodModel
 
 FORMAT = "ebrake.slip_estimator"
 FORMAT_VERSION = 1
-MODELS = Path(__file__).resolve().parent.parent / "models"
+MODELS = data_dir("ebrake_estimator", "models")
+"""The package's models/ folder (source tree, else installed share)."""
 DEFAULT_ESTIMATOR = MODELS / "slip_estimator.npz"
 """The committed runtime artifact (the method chosen on validation, docs/estimator.md)."""
 PAPER_ESTIMATOR = MODELS / "slip_mc_dropout.npz"

@@ -10,7 +10,7 @@ A missing, corrupt or incompatible model file stops the node at startup with an 
 the path and the problem (exit status 2). Out-of-range parameters are rejected with the reason;
 every parameter is read at startup only, so a runtime update is refused (logged and counted).
 
-Every measurement is checked first (:mod:`ebrake_sim.input_guard`): a stamp that does not match
+Every measurement is checked first (:mod:`ebrake_common.ros.input_guard`): a stamp that does not match
 its step (``rate_hz``: stale, in the future, jumping back), a duplicate or out-of-order step, or
 a value outside ``limits.*`` (NaN, inf, negative, absurd) is rejected with a log line naming
 topic, field and value and a counter on ``/diagnostics``; a rejected value enters the pipeline
@@ -29,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
@@ -37,15 +36,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ebrake_estimator.artifact_error import ArtifactError
-from ebrake_estimator.estimate import SlipEstimate
-from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
-from ebrake_estimator.peak_evidence import PeakEvidenceParams
-from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
-from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.clock_guard import guard_time_source
-from ebrake_sim.input_guard import (
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.measurement import Measurement
+from ebrake_common.ros.clock_guard import guard_time_source
+from ebrake_common.ros.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
     StepClock,
@@ -58,11 +52,16 @@ from ebrake_sim.input_guard import (
     stamp_seconds,
     step_problem,
 )
-from ebrake_sim.sensors import Measurement
-from ebrake_sim.shutdown import STARTUP_ERRORS, run_node
-from ebrake_sim.startup_parameters import declare_checked
-from ebrake_sim.step_reach import StepReach
-from ebrake_sim.wait_set import SubscriptionWaiter
+from ebrake_common.ros.shutdown import STARTUP_ERRORS, run_node
+from ebrake_common.ros.startup_parameters import declare_checked
+from ebrake_common.ros.wait_set import SubscriptionWaiter
+from ebrake_common.step_reach import StepReach
+from ebrake_estimator.artifact_error import ArtifactError
+from ebrake_estimator.estimate import SlipEstimate
+from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
+from ebrake_estimator.peak_evidence import PeakEvidenceParams
+from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
+from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 
 NOTES = {
     "baseline": "(window least squares, no uncertainty: sigma = 0)",
@@ -88,7 +87,7 @@ MAX_OPEN_STEPS = 200
 REACH_STEPS_PER_S = 10_000.0
 """Fastest the simulator can run ahead of this node, steps per wall s (the controller waits 2 ms a tick at least
 once the estimates count as late); with ``MAX_OPEN_STEPS`` of slack it bounds the steps a message may claim
-(ebrake_sim.step_reach): a forged step a million ahead would otherwise make every real step out of order."""
+(ebrake_common.step_reach): a forged step a million ahead would otherwise make every real step out of order."""
 DIAGNOSTICS_EVERY = 100
 """Fed steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
@@ -176,8 +175,7 @@ class EstimatorNode(Node):
         settings = EstimatorSettings(
             decimation=decimation, window=window, samples=samples, degraded_threshold=degraded, stale_time=stale
         )
-        share = Path(get_package_share_directory("ebrake_estimator"))
-        path = Path(model_path) if model_path else share / "models" / DEFAULT_ESTIMATOR.name
+        path = Path(model_path) if model_path else DEFAULT_ESTIMATOR
         try:
             predictor = make_predictor(kind, path, samples=samples, window=window)
         except ArtifactError as exc:
@@ -211,7 +209,7 @@ class EstimatorNode(Node):
             self.create_subscription(WheelStates, WHEELS, self._on_wheels, QOS),
         ]
         # The measurements are waited on directly (an executor turn per message costs ~0.2 ms, see
-        # ebrake_sim.wait_set); the executor gets a turn now and then for parameter services.
+        # ebrake_common.ros.wait_set); the executor gets a turn now and then for parameter services.
         self._waiter = SubscriptionWaiter(self, subs)
         self._executor: SingleThreadedExecutor | None = None
         self.get_logger().info(

@@ -41,8 +41,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-from ebrake_sim.checks import check_number
-from ebrake_sim.slope_fit import slope_and_z
+from ebrake_common.checks import check_number
+from ebrake_common.slope_fit import slope_and_z
 
 
 @dataclass(frozen=True)

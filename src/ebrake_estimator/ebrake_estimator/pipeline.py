@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ebrake_common.measurement import Measurement
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.baseline import BaselinePredictor
 from ebrake_estimator.ensemble import EnsemblePredictor
@@ -46,7 +47,6 @@ from ebrake_estimator.peak_evidence import PeakEvidence, PeakEvidenceParams
 from ebrake_estimator.reconstruction import ReconstructionConfig, WheelDynamics, WheelReconstructor
 from ebrake_estimator.rls import RlsPredictor
 from ebrake_estimator.window import SlipWindow
-from ebrake_sim.sensors import Measurement
 
 WHEELS = 2
 KINDS = ("mlp", "baseline", "rls")

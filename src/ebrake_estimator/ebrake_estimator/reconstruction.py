@@ -32,7 +32,7 @@ from ebrake_estimator.derivative_filter import FilteredDifferentiator, filter_ba
 
 
 class WheelDynamics(Protocol):
-    """What the inversion needs from the aircraft model (``ebrake_sim.aircraft.AircraftParams`` fits).
+    """What the inversion needs from the aircraft model (``ebrake_common.aircraft.AircraftParams`` fits).
 
     Attributes
     ----------

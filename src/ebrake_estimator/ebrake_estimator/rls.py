@@ -33,10 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ebrake_common.checks import check_int, check_number
 from ebrake_estimator.baseline import EXPONENTS, N_PARAMS, regressor
 from ebrake_estimator.estimate import STATUS_DEGRADED, STATUS_INVALID, STATUS_OK
 from ebrake_estimator.mc_dropout import McEstimate
-from ebrake_sim.checks import check_int, check_number
 
 _RATES = np.array(EXPONENTS)
 

@@ -5,7 +5,7 @@
 /**:
   ros__parameters:
     scenario: Dry              # Table I name (Dry, Wet, Snow, SDS, ..., SD) or a scenario YAML path
-    aircraft_file: ""          # aircraft/actuator/sensor YAML; empty: config/p180.yaml of the package
+    aircraft_file: ""          # aircraft/actuator/sensor YAML; empty: ebrake_common's config/p180.yaml
     actuator: ""               # brake actuator preset: slow, medium, fast; empty: the scenario's, else the aircraft file's
     seed: 0                    # sensor-noise seed, 1
     mode: lockstep             # lockstep | wall_clock

@@ -32,8 +32,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ebrake_sim.actuator import ActuatorParams, load_actuator
-from ebrake_sim.checks import check_number
+from ebrake_common.actuator import ActuatorParams, load_actuator
+from ebrake_common.checks import check_number
 
 TIME_CONSTANT_RANGE = (0.001, 0.1)
 """Allowed lag time constant of a preset, s: from a 1 kHz-step-limited 1 ms to a 100 ms brake."""

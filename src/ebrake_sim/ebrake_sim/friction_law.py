@@ -2,7 +2,7 @@
 
 A law is a static curve mu(lambda) of the longitudinal slip lambda in [0, 1] (dimensionless).
 The estimator's evaluation and the plant take any object with this interface:
-:class:`~ebrake_sim.friction.Burckhardt`, :class:`~ebrake_sim.magic_formula.Pacejka`,
+:class:`~ebrake_common.friction.Burckhardt`, :class:`~ebrake_sim.magic_formula.Pacejka`,
 :class:`~ebrake_sim.kiencke.Kiencke`.
 """
 

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ebrake_sim.checks import check_number
+from ebrake_common.checks import check_number
 from ebrake_sim.magic_formula import MAX_PEAK
 
 

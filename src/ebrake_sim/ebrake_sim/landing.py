@@ -20,7 +20,8 @@ from types import FunctionType, MethodType
 
 import numpy as np
 
-from ebrake_sim.aircraft import AircraftParams
+from ebrake_common.aircraft import AircraftParams
+from ebrake_common.measurement import Measurement
 from ebrake_sim.plant import (
     LOG_COLUMNS,
     MEASURED_COLUMNS,
@@ -34,7 +35,6 @@ from ebrake_sim.plant import (
     Truth,
 )
 from ebrake_sim.runway import Scenario
-from ebrake_sim.sensors import Measurement
 
 __all__ = [
     "REASON_DIVERGED",

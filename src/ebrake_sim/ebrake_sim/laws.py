@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ebrake_sim.checks import check_number
-from ebrake_sim.sensors import Measurement
+from ebrake_common.checks import check_number
+from ebrake_common.measurement import Measurement
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ebrake_sim.checks import check_number
+from ebrake_common.checks import check_number
 
 MAX_PEAK = 2.0
 """Largest accepted peak friction D, dimensionless (tire-road friction stays well below it)."""

@@ -43,13 +43,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from ebrake_sim.actuator import ActuatorParams, lag_response, load_actuator
-from ebrake_sim.aircraft import AircraftParams, load_aircraft
-from ebrake_sim.checks import check_int, check_number
-from ebrake_sim.friction import Burckhardt
+from ebrake_common.actuator import ActuatorParams, lag_response, load_actuator
+from ebrake_common.aircraft import AircraftParams, load_aircraft
+from ebrake_common.checks import check_int, check_number
+from ebrake_common.friction import Burckhardt
+from ebrake_common.measurement import Measurement, new_measurement
 from ebrake_sim.plant_rhs import forces, integrate
 from ebrake_sim.runway import Scenario, load_scenario
-from ebrake_sim.sensors import Measurement, SensorParams, Sensors, load_sensors, new_measurement
+from ebrake_sim.sensors import SensorParams, Sensors, load_sensors
 
 REASON_STOPPED = "stopped"
 """The ground speed reached ``LandingConfig.stop_speed``: the normal end of a roll."""
@@ -75,8 +76,6 @@ MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 100000.0
 """Range of ``LandingConfig.rate_hz``, Hz."""
 MIN_STOP_SPEED = 0.5
 """Lowest ``LandingConfig.stop_speed``, m/s: below it slip is noise and the sub-step count explodes."""
-MAX_TIME_S = 3600.0
-"""Longest roll the simulator node runs (upper end of its ``max_time``), s: no plant time lies beyond it."""
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ebrake_sim.actuator import lag_response
+from ebrake_common.actuator import lag_response
 
 Scalar = Callable[[float], float]
 

@@ -29,13 +29,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ebrake_common.friction import ROADS, TABLE_ROADS, Burckhardt
+from ebrake_common.paths import data_dir
+from ebrake_common.yamlio import read_yaml
 from ebrake_sim.actuator_presets import check_preset_name
-from ebrake_sim.friction import ROADS, TABLE_ROADS, Burckhardt
 from ebrake_sim.friction_law import FrictionLaw
 from ebrake_sim.kiencke import KIENCKE_ROADS, Kiencke
 from ebrake_sim.magic_formula import MAGIC_FORMULA_ROADS, Pacejka
-from ebrake_sim.paths import data_dir
-from ebrake_sim.yamlio import read_yaml
 
 SCENARIO_SUFFIX = ".yaml"
 WHEELS = 2
@@ -143,7 +143,7 @@ class Scenario:
 
 def scenario_dir() -> Path:
     """Folder of the shipped scenario files."""
-    return data_dir("scenarios")
+    return data_dir("ebrake_sim", "scenarios")
 
 
 def list_scenarios() -> list[str]:

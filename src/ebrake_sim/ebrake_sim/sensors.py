@@ -10,9 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_sim.aircraft import default_aircraft_file
-from ebrake_sim.checks import check_int, check_number
-from ebrake_sim.yamlio import build, read_yaml
+from ebrake_common.aircraft import default_aircraft_file
+from ebrake_common.checks import check_int, check_number
+from ebrake_common.measurement import Measurement, new_measurement
+from ebrake_common.yamlio import build, read_yaml
 
 NOISE_BLOCK = 4096
 """Steps of noise drawn per call of the generator; fixed so that a seed gives one sequence."""
@@ -47,37 +48,6 @@ class SensorParams:
         check_number(owner, "wheel_rate_noise", self.wheel_rate_noise, low=0.0, unit="rad/s")
         check_number(owner, "torque_noise", self.torque_noise, low=0.0, unit="N m")
         check_int(owner, "encoder_counts", self.encoder_counts, low=0)
-
-
-@dataclass(slots=True)
-class Measurement:
-    """What the sensors report at one plant step (the input of a torque law).
-
-    Attributes
-    ----------
-    step : int
-        Plant step index k.
-    time : float
-        Sim time t_k = k dt since touchdown, s.
-    speed : float
-        Measured ground speed, m/s.
-    wheel_rates : tuple of float
-        Measured wheel angular rates (left, right), rad/s.
-    torques : tuple of float
-        Measured applied (actuator output) brake torques (left, right), N m.
-    """
-
-    step: int
-    time: float
-    speed: float
-    wheel_rates: tuple[float, float]
-    torques: tuple[float, float]
-
-
-new_measurement = object.__new__
-"""``new_measurement(Measurement)`` and the five field assignments build the same object as
-``Measurement(...)`` (whose generated ``__init__`` does nothing else) at a third of the cost of
-calling the class, which goes through C to a separate Python frame; the per-step paths use it."""
 
 
 class Sensors:

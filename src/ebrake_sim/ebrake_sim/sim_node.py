@@ -4,7 +4,7 @@ Lockstep mode (deterministic): at step k the node publishes /clock (t_k; see bel
 /ground_speed, /wheel_states and /ground_truth for step k (and /sim_status every STATUS_EVERY steps), then waits
 for a /brake_command with ``step == k``, however late it is, applies it and integrates to k + 1, so
 the roll never depends on the machine's load. If none comes within ``stall_timeout`` wall seconds
-the graph has stalled: the node logs which node publishes the commands (:mod:`ebrake_sim.stall`)
+the graph has stalled: the node logs which node publishes the commands (:mod:`ebrake_common.stall`)
 and exits with ``STALL_EXIT``. Only for fault injection, ``lockstep_timeout`` > 0 bounds the wait
 instead and a command that does not come in time is replaced by the last valid one (counted in
 ``SimStatus.missed_steps``; the run then depends on load). A command with a torque that is NaN, inf, negative or
@@ -15,7 +15,7 @@ ahead, kept until the plant reaches its step (``early_commands``: the controller
 forged for a future step). Only a command carrying the ``session`` agreed at start-up is considered;
 any other is ignored and counted (``foreign_commands``). Every parameter is read at
 startup only and declared read-only: a runtime update is refused, logged and counted
-(:mod:`ebrake_sim.input_guard`).
+(:mod:`ebrake_common.ros.input_guard`).
 Before step 0 the node waits up to ``start_timeout`` for a publisher on /brake_command,
 ``min_subscribers`` subscribers on /wheel_states and /ground_speed and the counts of
 ``min_topic_subscribers`` on its other topics (:mod:`ebrake_sim.topic_counts`), so nothing of the
@@ -60,20 +60,21 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from ebrake_common.aircraft import load_aircraft
+from ebrake_common.log_throttle import LogThrottle
+from ebrake_common.ros.clock_guard import MAX_TIME_S
+from ebrake_common.ros.input_guard import DIAGNOSTICS_TOPIC, InputGuard, StepClock, guard_parameters
+from ebrake_common.ros.shutdown import run_node
+from ebrake_common.ros.startup_parameters import declare_checked
+from ebrake_common.ros.wait_set import SubscriptionWaiter
+from ebrake_common.stall import STALL_EXIT, stall_message
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name, resolve_actuator
-from ebrake_sim.aircraft import load_aircraft
-from ebrake_sim.input_guard import DIAGNOSTICS_TOPIC, InputGuard, StepClock, guard_parameters
 from ebrake_sim.landing import REASON_STOPPED, LandingConfig, Plant
-from ebrake_sim.log_throttle import LogThrottle
-from ebrake_sim.plant import MAX_RATE_HZ, MAX_TIME_S, MIN_RATE_HZ, MIN_STOP_SPEED
+from ebrake_sim.plant import MAX_RATE_HZ, MIN_RATE_HZ, MIN_STOP_SPEED
 from ebrake_sim.runway import load_scenario
 from ebrake_sim.sensors import load_sensors
-from ebrake_sim.shutdown import run_node
-from ebrake_sim.stall import STALL_EXIT, stall_message
-from ebrake_sim.startup_parameters import declare_checked
 from ebrake_sim.topic_counts import parse_topic_counts
-from ebrake_sim.wait_set import SubscriptionWaiter
 
 MODES = ("lockstep", "wall_clock")
 COMMAND_TOPIC = "/brake_command"
@@ -105,7 +106,7 @@ PARAMETERS: dict[str, tuple[object, ParameterDescriptor]] = {
     "scenario": ("Dry", ParameterDescriptor(
         description="runway scenario: a shipped name (Table I: Dry, Wet, Snow, DSW, ...) or a scenario YAML path")),
     "aircraft_file": ("", ParameterDescriptor(
-        description="aircraft, actuator and sensor parameter YAML; empty: the package's config/p180.yaml")),
+        description="aircraft, actuator and sensor parameter YAML; empty: ebrake_common's config/p180.yaml")),
     "actuator": ("", ParameterDescriptor(
         description="brake actuator preset: " + ", ".join(ACTUATOR_PRESETS)
         + "; empty: the scenario file's actuator field, else the aircraft file's actuator section",
@@ -324,7 +325,7 @@ class SimNode(Node):
         self._warn_throttle = LogThrottle()
         self._executor = SingleThreadedExecutor()
         self._executor.add_node(self)
-        # The roll waits on the command subscription alone (see ebrake_sim.wait_set for why).
+        # The roll waits on the command subscription alone (see ebrake_common.ros.wait_set for why).
         self._waiter = SubscriptionWaiter(self, [self._sub_command])
         self._waited = 0.0
         self.get_logger().info(

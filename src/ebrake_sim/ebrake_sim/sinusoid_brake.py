@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ebrake_sim.actuator import load_actuator
+from ebrake_common.actuator import load_actuator
 
 
 @dataclass(frozen=True)

@@ -18,9 +18,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ebrake_sim.aircraft import default_aircraft_file
-from ebrake_sim.checks import check_number
-from ebrake_sim.yamlio import build, read_yaml
+from ebrake_common.aircraft import default_aircraft_file
+from ebrake_common.checks import check_number
+from ebrake_common.yamlio import build, read_yaml
 
 
 @dataclass(frozen=True)

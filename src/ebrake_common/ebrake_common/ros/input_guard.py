@@ -32,8 +32,8 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParam
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from ebrake_sim.log_throttle import LogThrottle
-from ebrake_sim.startup_parameters import declare_checked
+from ebrake_common.log_throttle import LogThrottle
+from ebrake_common.ros.startup_parameters import declare_checked
 
 STAMP_SLACK_NS = 1000
 """Tolerance of the stamp of step k around round(k * 1e9 / rate_hz), ns (the simulator's stamps are exact)."""

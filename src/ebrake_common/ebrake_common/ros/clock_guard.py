@@ -5,7 +5,7 @@ it raise ("Seconds value must not be negative") inside the executor, which ends 
 nodes stamp and decide by plant step, never by ROS time, so a /clock that no plant can have
 published (negative, a nanosecond field of a second or more, beyond the simulator's longest
 roll) is refused before rclpy sees it: logged (throttled) and counted by the node's
-:class:`~ebrake_sim.input_guard.InputGuard` under ``/clock clock (ros time)``. A plausible forged
+:class:`~ebrake_common.ros.input_guard.InputGuard` under ``/clock clock (ros time)``. A plausible forged
 time is taken as ROS time, which no decision of these nodes reads.
 """
 
@@ -16,10 +16,11 @@ from collections.abc import Callable
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ebrake_sim.input_guard import InputGuard
-from ebrake_sim.log_throttle import LogThrottle
-from ebrake_sim.plant import MAX_TIME_S
+from ebrake_common.log_throttle import LogThrottle
+from ebrake_common.ros.input_guard import InputGuard
 
+MAX_TIME_S = 3600.0
+"""Longest roll the simulator node runs (upper end of its ``max_time``), s: no plant time lies beyond it."""
 CLOCK_MARGIN_S = 1.0
 """Slack above ``MAX_TIME_S`` for the final step after a roll ends at its time limit, s."""
 

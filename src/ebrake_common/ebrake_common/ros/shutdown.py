@@ -53,7 +53,7 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 STARTUP_EXIT = 2
 """Exit status of a node that refuses to start (bad parameter, file or model), after one ``fatal`` line."""
 STARTUP_ERRORS: tuple[type[Exception], ...] = (ValueError, FileNotFoundError)
-"""What a node raises for a bad parameter or file (``ebrake_sim.startup_parameters`` turns rclpy's into these)."""
+"""What a node raises for a bad parameter or file (``startup_parameters`` turns rclpy's errors into these)."""
 
 N = TypeVar("N", bound=Node)
 

@@ -19,9 +19,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ebrake_sim.checks import check_number
-from ebrake_sim.paths import data_dir
-from ebrake_sim.yamlio import build, read_yaml
+from ebrake_common.checks import check_number
+from ebrake_common.paths import data_dir
+from ebrake_common.yamlio import build, read_yaml
 
 DEFAULT_FILE = "p180.yaml"
 """Default aircraft file in the package's ``config/``."""
@@ -125,7 +125,7 @@ class AircraftParams:
 
 def default_aircraft_file() -> Path:
     """Path of the default aircraft file (``config/p180.yaml``)."""
-    return data_dir("config") / DEFAULT_FILE
+    return data_dir("ebrake_common", "config") / DEFAULT_FILE
 
 
 def load_aircraft(path: str | Path | None = None) -> AircraftParams:

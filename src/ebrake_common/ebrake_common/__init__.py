@@ -1,0 +1,1 @@
+"""What every ebrake node and tool shares: vehicle parameters, the road friction family, measurements, input checks."""
