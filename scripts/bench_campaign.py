@@ -30,16 +30,13 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-for _path in [ROOT / "src" / p for p in ("ebrake_sim", "ebrake_estimator", "ebrake_controller")] + [ROOT / "scripts"]:
-    if str(_path) not in sys.path:
-        sys.path.insert(0, str(_path))
 
 
 def _scaling(args: argparse.Namespace) -> int:
+    from ebrake_bringup.campaign.engine import pending, run_pending, start_client
+    from ebrake_bringup.campaign.spec import default_context, parse_spec
+    from ebrake_bringup.campaign.store import ResultStore
     from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR as DEFAULT_ARTIFACT
-    from ebrake_tools.campaign.engine import pending, run_pending, start_client
-    from ebrake_tools.campaign.spec import default_context, parse_spec
-    from ebrake_tools.campaign.store import ResultStore
 
     context = default_context(DEFAULT_ARTIFACT)
     doc = {"scenarios": [args.scenario], "policies": ["oracle"], "seeds": {"start": 0, "count": args.landings}}
@@ -102,8 +99,8 @@ def _ceiling_share(task: tuple[str, str, list[int]]) -> tuple[float, float, floa
     """Run one process's share (landings of ``scenario`` for the seeds, or spins); its (start, end, CPU s)."""
     kind, scenario, seeds = task
     if kind == "landing":
+        from ebrake_bringup.closed_loop import run_closed_loop
         from ebrake_common.aircraft import load_aircraft
-        from ebrake_controller.closed_loop import run_closed_loop
         from ebrake_controller.parameters import load_controller_config
         from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
 

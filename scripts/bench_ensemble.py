@@ -10,20 +10,14 @@ thread; run it next to ``bench_estimator.py`` (the paper's configuration) on the
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from ebrake_estimator.artifact_error import ArtifactError  # noqa: E402
-from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR  # noqa: E402
-from ebrake_estimator.pipeline import load_predictor  # noqa: E402
+from ebrake_estimator.artifact_error import ArtifactError
+from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
+from ebrake_estimator.pipeline import load_predictor
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,11 +26,6 @@ import platform
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
-
 TARGET_P99_US = 100.0
 TARGET_SPEEDUP = 5.0
 TARGET_THROUGHPUT = 5000.0

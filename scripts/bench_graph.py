@@ -67,7 +67,7 @@ class CpuProbe:
 
 
 def _graph(scenario: str, record: bool, probe: CpuProbe | None) -> dict:
-    from ebrake_tools.orchestrator import GraphRunConfig, run_graph
+    from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
 
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as out:
         hooks = (probe,) if probe is not None else ()
@@ -120,8 +120,8 @@ def _command(scenario: str) -> dict:
 
 
 def _in_process(scenario: str) -> dict:
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_common.aircraft import load_aircraft
-    from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
 

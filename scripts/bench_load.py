@@ -44,8 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_tools.orchestrator import GraphRunConfig, run_graph
-from ebrake_tools.processes import NodeProcess
+from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
+from ebrake_bringup.processes import NodeProcess
 
 NODES = ("sim", "estimator", "controller", "load_probe")
 PROBED = ("/wheel_states", "/friction_estimate", "/brake_command")

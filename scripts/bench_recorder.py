@@ -33,10 +33,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from ebrake_tools.bag import acknowledged_counts, read_bag
-from ebrake_tools.domain import reserve_domain_id
-from ebrake_tools.processes import NodeProcess, wait_until
-from ebrake_tools.recorder import RECORD_SCRIPT, recorder_process
+from ebrake_bringup.bag import acknowledged_counts, read_bag
+from ebrake_bringup.domain import reserve_domain_id
+from ebrake_bringup.processes import NodeProcess, wait_until
+from ebrake_bringup.recorder import RECORD_SCRIPT, recorder_process
 
 TOPICS = {
     "/ground_speed": "GroundSpeed",

@@ -22,18 +22,11 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import sys
 import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-for path in (ROOT / "src" / "ebrake_sim", ROOT / "scripts"):
-    if str(path) not in sys.path:
-        sys.path.insert(0, str(path))
-
-from ebrake_common.aircraft import load_aircraft  # noqa: E402
-from ebrake_sim.landing import LandingConfig, simulate_landing  # noqa: E402
-from ebrake_sim.laws import ConstantTorque, SlipPI  # noqa: E402
+from ebrake_common.aircraft import load_aircraft
+from ebrake_sim.landing import LandingConfig, simulate_landing
+from ebrake_sim.laws import ConstantTorque, SlipPI
 
 
 def bench_in_process(scenario: str, repeats: int) -> None:
@@ -68,9 +61,9 @@ def bench_node(max_time: float, rate_hz: float, fast_controller: bool) -> None:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+    from ebrake_bringup.domain import apply_to_current_process, reserve_domain_id
+    from ebrake_bringup.processes import start_node
     from ebrake_msgs.msg import BrakeCommand, GroundSpeed, SimStatus, WheelStates
-    from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
-    from ebrake_tools.processes import start_node
 
     qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
     with reserve_domain_id() as lease:

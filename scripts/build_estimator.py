@@ -19,20 +19,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import astuple, replace
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from ebrake_estimator.artifact import ArtifactError, load_artifact  # noqa: E402
-from ebrake_estimator.calibration import (  # noqa: E402
+from ebrake_estimator.artifact import ArtifactError, load_artifact
+from ebrake_estimator.calibration import (
     SIGMA_FLOOR,
     SLIP_BAND_EDGES,
     Calibration,
@@ -40,16 +34,16 @@ from ebrake_estimator.calibration import (  # noqa: E402
     conformal_rescale,
     fit_max_likelihood,
 )
-from ebrake_estimator.dataset import DatasetConfig, build_split, curve_splits, curve_with_optimal_slip  # noqa: E402
-from ebrake_estimator.ensemble import EnsemblePredictor  # noqa: E402
-from ebrake_estimator.estimator_artifact import (  # noqa: E402
+from ebrake_estimator.dataset import DatasetConfig, build_split, curve_splits, curve_with_optimal_slip
+from ebrake_estimator.ensemble import EnsemblePredictor
+from ebrake_estimator.estimator_artifact import (
     DEFAULT_ESTIMATOR,
     PAPER_ESTIMATOR,
     save_estimator_artifact,
 )
-from ebrake_estimator.metrics import summarize  # noqa: E402
-from ebrake_estimator.model import mlp_weights  # noqa: E402
-from ebrake_estimator.ood import OodModel, envelope, fit_spread_scales  # noqa: E402
+from ebrake_estimator.metrics import summarize
+from ebrake_estimator.model import mlp_weights
+from ebrake_estimator.ood import OodModel, envelope, fit_spread_scales
 
 ENVELOPE_GRID = np.linspace(0.0, 1.0, 401)
 """Slips at which the training curves' friction band is tabulated."""

@@ -77,7 +77,7 @@ class RecordingPredictor(EnsemblePredictor):
         super().__init__(*args, **kwargs)
         self.records: list[McEstimate] = []
 
-    def predict(self, window) -> McEstimate:  # noqa: D102 - as EnsemblePredictor.predict
+    def predict(self, window) -> McEstimate:
         estimate = super().predict(window)
         self.records.append(estimate)
         return estimate
@@ -136,7 +136,7 @@ def roll_windows(
 
     ``max_time`` (s) ends an open-loop roll early (closed-loop landings run to their end).
     """
-    from ebrake_controller.closed_loop import run_closed_loop
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
 
     predictor = RecordingPredictor(artifact.members, artifact.calibration, samples=500, ood=artifact.ood)

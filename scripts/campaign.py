@@ -38,16 +38,14 @@ from pathlib import Path
 # One BLAS thread per process (docs/estimator.md): the machine is shared and the workers are the parallelism.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator", "ebrake_controller"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
 
 import numpy as np  # noqa: E402
 
+from ebrake_bringup.closed_loop import run_closed_loop  # noqa: E402
+from ebrake_bringup.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
+from ebrake_bringup.report import strict_json  # noqa: E402
 from ebrake_common.aircraft import load_aircraft  # noqa: E402
-from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK  # noqa: E402
-from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions  # noqa: E402
 from ebrake_controller.parameters import load_controller_config  # noqa: E402
 from ebrake_controller.setpoint import ESTIMATE_POLICIES, ESTIMATOR_KIND, POLICIES  # noqa: E402
 from ebrake_estimator.artifact_error import ArtifactError  # noqa: E402
@@ -55,7 +53,6 @@ from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR  # noqa: E402
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor, make_predictor  # noqa: E402
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, check_preset_name  # noqa: E402
 from ebrake_sim.runway import OFF_FAMILY, load_scenario  # noqa: E402
-from ebrake_tools.report import strict_json  # noqa: E402
 
 TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
 """Table I of Crocetti et al. 2021, in the table's order."""

@@ -26,9 +26,6 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-for _path in [ROOT / "src" / p for p in ("ebrake_sim", "ebrake_estimator", "ebrake_controller")] + [ROOT / "scripts"]:
-    if str(_path) not in sys.path:
-        sys.path.insert(0, str(_path))
 
 DEFAULT_MODEL = ROOT / "src" / "ebrake_estimator" / "models" / "slip_estimator.npz"
 """The estimator the nodes run (ebrake_estimator.estimator_artifact.DEFAULT_ESTIMATOR, named here so that a wrong
@@ -75,8 +72,8 @@ def _stop_on_sigterm(signum, frame) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point; returns the exit status."""
     args = parse_args(argv)
-    from ebrake_tools.campaign.spec import SpecError, default_context, load_spec
-    from ebrake_tools.campaign.store import CampaignLockedError, ResultStore
+    from ebrake_bringup.campaign.spec import SpecError, default_context, load_spec
+    from ebrake_bringup.campaign.store import CampaignLockedError, ResultStore
 
     context = default_context(args.model)
     try:
@@ -95,8 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"campaign {campaign.name!r}: {len(landings)} landings ({graph} also through the ROS graph)", flush=True)
     if args.dry_run:
         return 0
-    from ebrake_tools.campaign.engine import pending, run_pending, start_client
-    from ebrake_tools.campaign.summary import write_summary
+    from ebrake_bringup.campaign.engine import pending, run_pending, start_client
+    from ebrake_bringup.campaign.summary import write_summary
 
     out = args.out if args.out is not None else ROOT / "out" / "campaigns" / campaign.name
     store = ResultStore(out)

@@ -28,7 +28,7 @@ import sys
 import time
 from pathlib import Path
 
-from ebrake_tools.domain import acquire_domain_id, apply_to_current_process
+from ebrake_bringup.domain import acquire_domain_id, apply_to_current_process
 
 FROZEN_S = 0.1
 """A publish longer than this, s, is a freeze: an unblocked one takes well under a millisecond."""

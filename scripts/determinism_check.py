@@ -42,11 +42,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.runs < 1 or not 0 <= args.loaded <= args.runs or args.busy < 1 or args.seed < 0:
         parser.error("need --runs >= 1, 0 <= --loaded <= --runs, --busy >= 1, --seed >= 0")
 
+    from ebrake_bringup.closed_loop import run_closed_loop
+    from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
     from ebrake_common.aircraft import load_aircraft
-    from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-    from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 
     pipeline = EstimatorPipeline(load_predictor(), load_aircraft())
     local = run_closed_loop(args.scenario, load_controller_config(policy=args.policy), pipeline, seed=args.seed).landing

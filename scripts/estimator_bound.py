@@ -20,17 +20,11 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
-
-from ebrake_common.friction import Burckhardt  # noqa: E402
-from ebrake_estimator.dataset import DATASET_CONFIGS, WindowSet, curve_with_optimal_slip, road_windows  # noqa: E402
+from ebrake_common.friction import Burckhardt
+from ebrake_estimator.dataset import DATASET_CONFIGS, WindowSet, curve_with_optimal_slip, road_windows
 
 SLIP_BINS = ((0.0, 0.01), (0.01, 0.02), (0.02, 0.04), (0.04, 0.08), (0.08, 1.01))
 """Window-slip bins of the printout, the evaluation's bins below 0.08."""

@@ -37,19 +37,19 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # reports are files; no display is needed or assumed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ebrake_common.aircraft import AircraftParams, load_aircraft  # noqa: E402
-from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
-from ebrake_controller.parameters import load_controller_config  # noqa: E402
-from ebrake_estimator.reconstruction import (  # noqa: E402
+from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_common.aircraft import AircraftParams, load_aircraft
+from ebrake_controller.parameters import load_controller_config
+from ebrake_estimator.reconstruction import (
     ReconstructionBatch,
     ReconstructionConfig,
     Rejection,
     reconstruct_batch,
 )
-from ebrake_sim.landing import LandingConfig, LandingResult  # noqa: E402
+from ebrake_sim.landing import LandingConfig, LandingResult
 
 SCENARIOS = ("Dry", "Wet", "Snow", "DSW")
 """The three reference roads and the paper's first multi-transition scenario (Dry -> Snow -> Wet)."""

@@ -18,15 +18,11 @@ import argparse
 import importlib
 import json
 import math
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
 
 import matplotlib  # noqa: E402
 

@@ -35,39 +35,42 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # reports are files; no display is needed or assumed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ebrake_common.aircraft import AircraftParams, load_aircraft  # noqa: E402
-from ebrake_common.friction import Burckhardt  # noqa: E402
-from ebrake_common.ros.wait_set import SubscriptionWaiter  # noqa: E402
-from ebrake_estimator.metrics import LOW_SLIP, summarize  # noqa: E402
-from ebrake_estimator.pipeline import EstimatorSettings  # noqa: E402
-from ebrake_estimator.reconstruction import Rejection, reconstruct_batch  # noqa: E402
-from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, SimStatus, WheelStates  # noqa: E402
-from ebrake_sim.runway import load_scenario  # noqa: E402
-from ebrake_sim.sinusoid_brake import SinusoidBrake  # noqa: E402
-from ebrake_tools.bag import BagData, acknowledged_counts, read_bag  # noqa: E402
-from ebrake_tools.domain import apply_to_current_process, reserve_domain_id  # noqa: E402
-from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers  # noqa: E402
-from ebrake_tools.orchestrator import NodeFailedError, graph_recorder  # noqa: E402
-from ebrake_tools.processes import NodeGroup, wait_until  # noqa: E402
+from ebrake_bringup.bag import BagData, acknowledged_counts, read_bag
+from ebrake_bringup.domain import apply_to_current_process, reserve_domain_id
+from ebrake_bringup.graph import wait_for_publishers, wait_for_subscribers
+from ebrake_bringup.orchestrator import NodeFailedError, graph_recorder
+from ebrake_bringup.processes import NodeGroup, wait_until
+from ebrake_common.aircraft import AircraftParams, load_aircraft
+from ebrake_common.friction import Burckhardt
+from ebrake_common.ros.wait_set import SubscriptionWaiter
+from ebrake_estimator.metrics import LOW_SLIP, summarize
+from ebrake_estimator.pipeline import EstimatorSettings
+from ebrake_estimator.reconstruction import Rejection, reconstruct_batch
+from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, SimStatus, WheelStates
+from ebrake_sim.runway import load_scenario
+from ebrake_sim.sinusoid_brake import SinusoidBrake
 
 QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 """The simulator's depth and reliability: lockstep needs every step's message."""
 ESTIMATE_QOS = QoSProfile(
     depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
-"""The estimator's latched profile."""
+"""The estimator's latched profile (this reader needs only the newest tick, so not its writer's depth)."""
 LISTENERS = 3
 """Subscribers of /wheel_states and /ground_speed the simulator waits for: estimator, recorder, this script."""
 COMMAND_READERS = 2
 """Readers of /brake_command: the simulator and the recorder."""
+SIM_TOPIC_READERS = "/sim_status=2,/ground_truth=1"
+"""Readers the simulator waits for on its other topics before step 0 (this script and the recorder; the recorder):
+a volatile reader matched after step 0 never gets it (a run's bag lacked step 0's truth and status)."""
 CHECK_PERIOD_S = 0.2
 """Wall seconds between two checks that every child process is still alive."""
 READ_TOPICS = ("/ground_speed", "/wheel_states", "/ground_truth", "/friction_estimate", "/brake_command", "/sim_status")
@@ -317,6 +320,7 @@ def _run(
             "mode": "lockstep",
             "seed": config.seed,
             "min_subscribers": LISTENERS,
+            "min_topic_subscribers": SIM_TOPIC_READERS,
             "touchdown_speed": float(config.touchdown_speed),
             "max_time": float(config.max_time),
         },

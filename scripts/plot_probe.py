@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ebrake_bringup.cli import OneLineParser, seed
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS
 from ebrake_sim.runway import load_scenario
-from ebrake_tools.cli import OneLineParser, seed
 
 POLICIES = ("oracle", "mlp", "probe")
 SMOOTH_S = 0.05
@@ -104,8 +104,8 @@ def plot(runs: dict, title: str, path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_common.aircraft import load_aircraft
-    from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
 

@@ -2,7 +2,7 @@
 """Attack the running graph from inside its domain and print what each attack did (issue 11, items 8-11).
 
 Each attack is one short landing (Dry, policy mlp, seed 0, lockstep, ``--max-time`` s of sim time)
-with the attacker of :mod:`ebrake_tools.attacker` in the domain, plus one run without it. Printed
+with the attacker of :mod:`ebrake_bringup.attacker` in the domain, plus one run without it. Printed
 per run (JSON, also written to ``OUT/attacks.json``): sim time reached and wall time, locked-wheel
 steps (true slip >= 0.95 on a wheel), steps the controller answered without measurements, missed
 lockstep steps, the simulator's foreign / early command counters, the controller's and estimator's
@@ -22,9 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from ebrake_tools.attacker import KINDS  # noqa: E402
+from ebrake_bringup.attacker import KINDS
 
 LOCK_SLIP = 0.95
 """controller.yaml ``lock_slip``: a wheel at or above this true slip counts as locked."""
@@ -54,7 +52,7 @@ class PeakRss:
 
 def figures(bag: Path) -> dict:
     """Locked-wheel steps, steps and the last /diagnostics counters of a run, from its bag."""
-    from ebrake_tools.bag import iter_messages
+    from ebrake_bringup.bag import iter_messages
 
     slips: dict[int, tuple[float, float]] = {}
     diagnostics: dict[str, dict[str, str]] = {}
@@ -82,8 +80,8 @@ def figures(bag: Path) -> dict:
 
 
 def run_attack(kind: str, out: Path, max_time: float, timeout: float) -> dict:
-    from ebrake_tools.attacker import AttackerHook
-    from ebrake_tools.orchestrator import GraphRunConfig, run_graph
+    from ebrake_bringup.attacker import AttackerHook
+    from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
 
     rss = PeakRss()
     hooks: tuple = (rss,)

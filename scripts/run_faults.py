@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Run the fault-injection scenarios through the real graph and print / write what they measured.
 
-Each scenario (``ebrake_tools.faults.SCENARIOS``) is one short landing (Dry, mlp, seed 0) in its
+Each scenario (``ebrake_bringup.faults.SCENARIOS``) is one short landing (Dry, mlp, seed 0) in its
 own ROS domain with its faults: an injector node between the nodes, kills, a restart, a pause,
 bad parameters. The figures are those of docs/faults.md; ``tests/ros/test_faults.py`` runs the
 same scenarios and asserts the requirements on them.
@@ -23,8 +23,8 @@ import sys
 import time
 from pathlib import Path
 
-from ebrake_tools.faults import MEASUREMENT_INPUT_WAIT, SCENARIOS, ScenarioResult
-from ebrake_tools.orchestrator import NodeFailedError
+from ebrake_bringup.faults import MEASUREMENT_INPUT_WAIT, SCENARIOS, ScenarioResult
+from ebrake_bringup.orchestrator import NodeFailedError
 
 
 def _bounds(figures: dict) -> str:

@@ -1,6 +1,6 @@
 """Randomized start/stop-signal cycles over the nodes and the orchestrator; prints the bad exits as JSON.
 
-What a cycle does and what a bad exit is: ``ebrake_tools.signal_cycles``. Each graph cycle signals
+What a cycle does and what a bad exit is: ``ebrake_bringup.signal_cycles``. Each graph cycle signals
 4 processes (estimator, controller, sim, recorder), each orchestrator cycle one ``run_landing.py``.
 
 Example (the long run of docs/faults.md)::
@@ -22,10 +22,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ebrake_tools.domain import reserve_domain_id
-from ebrake_tools.interrupts import EXIT_INTERRUPTED, Interrupted, StopOnSignals
-from ebrake_tools.recorder import RECORD_SCRIPT
-from ebrake_tools.signal_cycles import graph_cycle, orchestrator_cycle
+from ebrake_bringup.domain import reserve_domain_id
+from ebrake_bringup.interrupts import EXIT_INTERRUPTED, Interrupted, StopOnSignals
+from ebrake_bringup.recorder import RECORD_SCRIPT
+from ebrake_bringup.signal_cycles import graph_cycle, orchestrator_cycle
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

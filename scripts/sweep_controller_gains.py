@@ -15,19 +15,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator", "ebrake_controller"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
-from ebrake_controller.interfaces import MODE_REGULATING  # noqa: E402
-from ebrake_controller.metrics import compute_metrics  # noqa: E402
-from ebrake_controller.parameters import load_controller_config  # noqa: E402
+from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_bringup.metrics import compute_metrics
+from ebrake_controller.interfaces import MODE_REGULATING
+from ebrake_controller.parameters import load_controller_config
 
 SCENARIOS = ("Dry", "Snow", "DWD", "DSW", "WDS", "SD")
 GRID = (

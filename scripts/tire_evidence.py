@@ -33,9 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ebrake_bringup.cli import OneLineParser, seed
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS
 from ebrake_sim.runway import OFF_FAMILY
-from ebrake_tools.cli import OneLineParser, seed
 
 TABLE_I = ("Snow", "Wet", "Dry", "SDS", "WSW", "DSD", "SWS", "WDW", "DWD", "SWD", "WDS", "DSW", "DW", "WD", "SD")
 POLICIES = ("mlp", "probe")
@@ -115,7 +115,7 @@ def _pool(tables: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 
 
 def _run(pipeline, scenario: str, policy: str, seed_value: int, actuator: str):
-    from ebrake_controller.closed_loop import run_closed_loop
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
 
     # run_closed_loop resets the pipeline and reseeds its masks: one pipeline serves every landing.

@@ -18,31 +18,25 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import asdict, replace
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-
-from ebrake_estimator.artifact import DEFAULT_ARTIFACT, save_artifact  # noqa: E402
-from ebrake_estimator.calibration import (  # noqa: E402
+from ebrake_estimator.artifact import DEFAULT_ARTIFACT, save_artifact
+from ebrake_estimator.calibration import (
     conformal_bands,
     conformal_rescale,
     fit_max_likelihood,
     mc_dropout,
     residual_sigma,
 )
-from ebrake_estimator.dataset import DATASET_CONFIGS, build_split  # noqa: E402
-from ebrake_estimator.metrics import summarize  # noqa: E402
-from ebrake_estimator.model import MlpConfig  # noqa: E402
-from ebrake_estimator.training import TRAINING_CONFIGS, train  # noqa: E402
+from ebrake_estimator.dataset import DATASET_CONFIGS, build_split
+from ebrake_estimator.metrics import summarize
+from ebrake_estimator.model import MlpConfig
+from ebrake_estimator.training import TRAINING_CONFIGS, train
 
 DROPOUT_CANDIDATES = (0.2, 0.1, 0.05)
 """Dropout rates tried by default: the paper's 0.2 and two lower ones, selected on the validation curves."""

@@ -8,7 +8,7 @@ high-to-low change of surface compared with ``mlp``. With the default actuator o
 config/p180.yaml every policy, ``oracle`` included, locks the wheel at such a change,
 because the brake cannot shed torque as fast as the excess torque stops the wheel
 (docs/controller.md, "Gains"). This script runs every Table I scenario with a
-high-to-low change (in-process, ``ebrake_controller.closed_loop``) under ``mlp``,
+high-to-low change (in-process, ``ebrake_bringup.closed_loop``) under ``mlp``,
 ``uncertainty_aware`` and ``oracle``, once with the default actuator and once with
 each faster actuator of ``--actuators`` (first-order lag and rate limit), and reports
 per run the peak of lambda - lambda*_new within 1 s of the change, the area above
@@ -32,22 +32,18 @@ from pathlib import Path
 
 # One BLAS thread: the MC-dropout matmuls are small and the machine is shared.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-ROOT = Path(__file__).resolve().parent.parent
-for package in ("ebrake_sim", "ebrake_estimator", "ebrake_controller"):
-    if str(ROOT / "src" / package) not in sys.path:
-        sys.path.insert(0, str(ROOT / "src" / package))
 
-from campaign import TABLE_I  # noqa: E402
+from campaign import TABLE_I
 
-from ebrake_common.actuator import ActuatorParams, load_actuator  # noqa: E402
-from ebrake_common.aircraft import load_aircraft  # noqa: E402
-from ebrake_controller.closed_loop import run_closed_loop  # noqa: E402
-from ebrake_controller.metrics import MetricSettings, RunMetrics, compute_metrics  # noqa: E402
-from ebrake_controller.parameters import load_controller_config  # noqa: E402
-from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR as DEFAULT_ARTIFACT  # noqa: E402
-from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor  # noqa: E402
-from ebrake_sim.plant import LandingConfig  # noqa: E402
-from ebrake_sim.runway import Scenario, load_scenario  # noqa: E402
+from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_bringup.metrics import MetricSettings, RunMetrics, compute_metrics
+from ebrake_common.actuator import ActuatorParams, load_actuator
+from ebrake_common.aircraft import load_aircraft
+from ebrake_controller.parameters import load_controller_config
+from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR as DEFAULT_ARTIFACT
+from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor
+from ebrake_sim.plant import LandingConfig
+from ebrake_sim.runway import Scenario, load_scenario
 
 POLICIES = ("mlp", "uncertainty_aware", "oracle")
 DEFAULT_FAST = ("0.01:100000", "0.005:400000")

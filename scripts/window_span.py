@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = [road_scenario(road) for road in args.roads]  # a bad name fails here, before any landing
     except ValueError as exc:
         parser.error(str(exc))
-    from ebrake_controller.closed_loop import run_closed_loop
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
 
     for road, scenario in zip(args.roads, scenarios, strict=True):

@@ -13,7 +13,7 @@ import pytest
 import yaml
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
-from ebrake_tools.bag import CheckpointWriter, acknowledged_counts, make_typestore, read_bag, recover
+from ebrake_bringup.bag import CheckpointWriter, acknowledged_counts, make_typestore, read_bag, recover
 
 ROOT = Path(__file__).resolve().parents[1]
 MSG_DIR = ROOT / "src" / "ebrake_msgs" / "msg"
@@ -155,7 +155,7 @@ _KILLED_WRITER = textwrap.dedent(
     import os, signal, sys
     sys.path.insert(0, {tests!r})
     from test_bag import ALL, _add_topics, _write_messages
-    from ebrake_tools.bag import CheckpointWriter
+    from ebrake_bringup.bag import CheckpointWriter
 
     writer = CheckpointWriter({out!r})
     writer.open()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ebrake_tools.bag_result import NO_STATUS, _by_step, _end_of_roll
+from ebrake_bringup.bag_result import NO_STATUS, _by_step, _end_of_roll
 
 
 def test_rows_follow_the_asked_steps_and_the_last_message_of_a_step_wins():

@@ -10,11 +10,11 @@ import psutil
 import pytest
 import yaml
 
+from ebrake_bringup.campaign.engine import pending, run_pending, start_client
+from ebrake_bringup.campaign.landing import run_in_process
+from ebrake_bringup.campaign.spec import default_context, parse_spec
+from ebrake_bringup.campaign.store import ResultStore
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT
-from ebrake_tools.campaign.engine import pending, run_pending, start_client
-from ebrake_tools.campaign.landing import run_in_process
-from ebrake_tools.campaign.spec import default_context, parse_spec
-from ebrake_tools.campaign.store import ResultStore
 
 CONTEXT = default_context(DEFAULT_ARTIFACT)
 RUN_CONTEXT = {**CONTEXT, "model": str(DEFAULT_ARTIFACT), "code_commit": "test"}

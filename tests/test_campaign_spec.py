@@ -9,17 +9,17 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
+from ebrake_bringup.campaign.landing import run_landing
+from ebrake_bringup.campaign.parameters import resolve
+from ebrake_bringup.campaign.registry import TABLE_I, scenario_groups
+from ebrake_bringup.campaign.spec import SpecError, default_context, load_spec, parse_spec
+from ebrake_bringup.campaign.store import ResultStore
+from ebrake_bringup.closed_loop import run_closed_loop
 from ebrake_common.aircraft import load_aircraft
-from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.parameters import load_controller_config
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR as DEFAULT_ARTIFACT
 from ebrake_sim.plant import LandingConfig
 from ebrake_sim.sensors import load_sensors
-from ebrake_tools.campaign.landing import run_landing
-from ebrake_tools.campaign.parameters import resolve
-from ebrake_tools.campaign.registry import TABLE_I, scenario_groups
-from ebrake_tools.campaign.spec import SpecError, default_context, load_spec, parse_spec
-from ebrake_tools.campaign.store import ResultStore
 
 SPECS = Path(__file__).resolve().parents[1] / "scripts" / "campaigns"
 CONTEXT = default_context(DEFAULT_ARTIFACT)

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 from rosbags.rosbag2 import Writer
 
-from ebrake_tools.bag import make_typestore
-from ebrake_tools.completeness import TopicLoss, bag_losses, missing_runs, published_steps
+from ebrake_bringup.bag import make_typestore
+from ebrake_bringup.completeness import TopicLoss, bag_losses, missing_runs, published_steps
 
 ROOT = Path(__file__).resolve().parents[1]
 TYPESTORE = make_typestore({"ebrake_msgs": ROOT / "src" / "ebrake_msgs" / "msg"})

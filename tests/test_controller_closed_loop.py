@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
+from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_bringup.metrics import compute_metrics
 from ebrake_common.aircraft import load_aircraft
 from ebrake_common.friction import road
-from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.interfaces import MODE_REGULATING, STATUS_DEGRADED, STATUS_OK, STATUS_WARMING_UP
-from ebrake_controller.metrics import compute_metrics
 from ebrake_controller.parameters import load_controller_config
 from ebrake_estimator.mc_dropout import McDropoutConfig, McDropoutPredictor
 from ebrake_estimator.model import SlipMLP

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from ebrake_bringup.closed_loop import ClosedLoopResult, EstimateHistory
+from ebrake_bringup.metrics import MetricSettings, compute_metrics, transition_metrics, transitions
 from ebrake_common.friction import road
-from ebrake_controller.closed_loop import ClosedLoopResult, EstimateHistory
 from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, STATUS_OK, STATUS_WARMING_UP
-from ebrake_controller.metrics import MetricSettings, compute_metrics, transition_metrics, transitions
 from ebrake_sim.landing import LandingResult
 
 DT = 1e-3

@@ -9,9 +9,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ebrake_bringup.closed_loop import run_closed_loop
 from ebrake_common.actuator import load_actuator
 from ebrake_common.aircraft import load_aircraft
-from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.controller import Controller
 from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, STATUS_OK, Measurement, SlipEstimate
 from ebrake_controller.kalman import RandomWalkKalman

@@ -6,7 +6,7 @@ import subprocess
 import sys
 import textwrap
 
-from ebrake_tools.domain import DOMAIN_RANGE, _try_hold, acquire_domain_id, reserve_domain_id
+from ebrake_bringup.domain import DOMAIN_RANGE, _try_hold, acquire_domain_id, reserve_domain_id
 
 
 def test_leases_held_at_once_are_distinct():
@@ -24,8 +24,7 @@ def test_held_domain_cannot_be_taken_by_another_process():
     with reserve_domain_id() as lease:
         code = textwrap.dedent(f"""
             import sys
-            sys.path.insert(0, {str(__import__("ebrake_tools").__path__[0] + "/..")!r})
-            from ebrake_tools.domain import _try_hold
+            from ebrake_bringup.domain import _try_hold
             sys.exit(0 if _try_hold({lease.domain_id}) is None else 1)
         """)
         assert subprocess.run([sys.executable, "-c", code]).returncode == 0

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from ebrake_tools.interrupts import Interrupted, StopOnSignals, deferred
+from ebrake_bringup.interrupts import Interrupted, StopOnSignals, deferred
 
 
 def _signal_self(sig: int) -> None:

@@ -115,8 +115,8 @@ def test_bad_parameters_are_refused_naming_the_field(field, value):
 
 
 def _closed_loop(scenario: str, policy: str):
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_common.aircraft import load_aircraft
-    from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.estimate import USABLE_STATUSES
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from ebrake_tools.processes import NodeGroup, NodeProcess, ros_arguments, wait_until
+from ebrake_bringup.processes import NodeGroup, NodeProcess, ros_arguments, wait_until
 
 SPAWNS_GRANDCHILD = (
     "import subprocess, sys, time\n"

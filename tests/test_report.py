@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import matplotlib.image
 import pytest
 
-from ebrake_controller.closed_loop import run_closed_loop
+from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_bringup.report import write_report
 from ebrake_controller.parameters import load_controller_config
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
-from ebrake_tools.report import write_report  # noqa: E402
 
 
 def _refuse(token: str) -> float:

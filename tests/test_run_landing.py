@@ -8,7 +8,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import pytest
-import run_landing
+
+from ebrake_bringup.commands import run_landing
 
 RUN_LANDING = Path(run_landing.__file__)
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from ebrake_bringup.closed_loop import run_closed_loop
 from ebrake_common.actuator import load_actuator
-from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.parameters import load_controller_config
 from ebrake_sim.actuator_presets import ACTUATOR_PRESETS, ActuatorPreset, actuator_preset, resolve_actuator
 from ebrake_sim.runway import load_scenario, scenario_dir

@@ -8,9 +8,9 @@ import re
 import numpy as np
 import pytest
 
+from ebrake_bringup.closed_loop import run_closed_loop
 from ebrake_common.aircraft import load_aircraft
 from ebrake_common.friction import TABLE_ROADS
-from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.parameters import load_controller_config
 from ebrake_controller.slope_probe import ProbeParams, SlopeProbe
 from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor

@@ -3,15 +3,25 @@
 <package format="3">
   <name>ebrake_bringup</name>
   <version>0.1.0</version>
-  <description>Launch files of the ebrake graph: simulator, estimator and controller in lockstep with the packages' parameter files.</description>
+  <description>Running the ebrake graph: launch file, orchestration of lockstep landings, the in-process closed loop and its metrics, recording (rosbag2), echo, reports, fault injection and Dask campaigns, with ros2 run commands.</description>
   <maintainer email="ebrake@example.org">ebrake developers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>ebrake_msgs</exec_depend>
+  <exec_depend>ebrake_common</exec_depend>
   <exec_depend>ebrake_sim</exec_depend>
   <exec_depend>ebrake_estimator</exec_depend>
   <exec_depend>ebrake_controller</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- rosbags, dask, distributed, pyarrow and tqdm have no rosdep keys: pinned in requirements.txt. -->
 
   <test_depend>python3-pytest</test_depend>
 

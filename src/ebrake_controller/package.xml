@@ -11,7 +11,6 @@
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>ebrake_common</exec_depend>
   <exec_depend>ebrake_msgs</exec_depend>
-  <exec_depend>ebrake_sim</exec_depend>
   <exec_depend>ebrake_estimator</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

@@ -18,8 +18,8 @@ try:
 except ImportError as exc:  # pragma: no cover - environment error, not a test outcome
     raise RuntimeError("rclpy not importable: run the tests with `make test` (it sources install/)") from exc
 
-from ebrake_tools.domain import DomainLease, acquire_domain_id, apply_to_current_process
-from ebrake_tools.processes import NodeGroup
+from ebrake_bringup.domain import DomainLease, acquire_domain_id, apply_to_current_process
+from ebrake_bringup.processes import NodeGroup
 
 
 @pytest.fixture(scope="session")

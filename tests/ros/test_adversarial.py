@@ -19,6 +19,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Header
 
+from ebrake_bringup.graph import wait_for_publishers, wait_for_subscribers
+from ebrake_bringup.processes import start_node
 from ebrake_common.actuator import load_actuator
 from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.controller import Controller
@@ -27,8 +29,6 @@ from ebrake_controller.parameters import load_controller_config
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.landing import LandingConfig, Measurement, Plant, simulate_landing
 from ebrake_sim.laws import SlipPI
-from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
-from ebrake_tools.processes import start_node
 
 SIM_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 BURST_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)

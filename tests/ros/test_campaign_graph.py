@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+from ebrake_bringup.campaign.engine import pending, run_pending, start_client
+from ebrake_bringup.campaign.spec import default_context, parse_spec
+from ebrake_bringup.campaign.store import ResultStore
 from ebrake_estimator.artifact import DEFAULT_ARTIFACT
-from ebrake_tools.campaign.engine import pending, run_pending, start_client
-from ebrake_tools.campaign.spec import default_context, parse_spec
-from ebrake_tools.campaign.store import ResultStore
 
 
 @pytest.mark.timeout(600)  # a LocalCluster start, then four node processes' start-up, then the roll twice

@@ -5,7 +5,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import echo
 import numpy as np
 import pytest
 import yaml
@@ -14,9 +13,10 @@ from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Writer
 
 import ebrake_msgs.msg as ebrake_msgs
-from ebrake_tools.bag import make_typestore
-from ebrake_tools.msg_yaml import echo_text, get_field, message_to_yaml
-from ebrake_tools.processes import NodeProcess
+from ebrake_bringup.bag import make_typestore
+from ebrake_bringup.commands import echo
+from ebrake_bringup.msg_yaml import echo_text, get_field, message_to_yaml
+from ebrake_bringup.processes import NodeProcess
 
 HERE = Path(__file__).resolve()
 ROOT = HERE.parents[2]

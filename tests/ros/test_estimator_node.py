@@ -9,6 +9,7 @@ import pytest
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ebrake_bringup.graph import wait_for_subscribers
 from ebrake_common.aircraft import load_aircraft
 from ebrake_estimator.estimate import STATUS_OK, STATUS_WARMING_UP, USABLE_STATUSES
 from ebrake_estimator.pipeline import EstimatorPipeline, make_predictor
@@ -16,7 +17,6 @@ from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 from ebrake_sim.landing import simulate_landing
 from ebrake_sim.laws import SlipPI
 from ebrake_sim.plant import LandingConfig
-from ebrake_tools.graph import wait_for_subscribers
 
 STEPS = 400
 SEED = 5

@@ -1,6 +1,6 @@
 """Fault injection into the real graph (separate processes over DDS): the brake graph degrades safely.
 
-Each scenario of ``ebrake_tools.faults`` runs one short landing (Dry, mlp, seed 0) with its faults
+Each scenario of ``ebrake_bringup.faults`` runs one short landing (Dry, mlp, seed 0) with its faults
 and is shared by the tests that check one requirement each against its measured figures:
 
 - the torque command is never NaN, never negative, never above min(pilot demand, actuator max);
@@ -15,7 +15,7 @@ Figures (times, counts, torque errors) are what ``scripts/run_faults.py`` prints
 docs/faults.md; wall-clock timings are never asserted.
 
 The scenarios that lose, delay or stop inputs run the bounded-wait lockstep
-(``ebrake_tools.faults.BOUNDED_LOCKSTEP_*``): the default, strict lockstep waits for every input and can
+(``ebrake_bringup.faults.BOUNDED_LOCKSTEP_*``): the default, strict lockstep waits for every input and can
 only fail as stalled when one is lost, which ``tests/ros/test_lockstep_determinism.py`` checks.
 """
 
@@ -23,10 +23,10 @@ from __future__ import annotations
 
 import pytest
 
-from ebrake_tools import faults
-from ebrake_tools.fault_injector import MODE_REGULATING
-from ebrake_tools.faults import BAD_PARAMETERS, BOTH_LOSS, FALLBACK_TICKS, ScenarioResult
-from ebrake_tools.run_data import log_lines
+from ebrake_bringup import faults
+from ebrake_bringup.fault_injector import MODE_REGULATING
+from ebrake_bringup.faults import BAD_PARAMETERS, BOTH_LOSS, FALLBACK_TICKS, ScenarioResult
+from ebrake_bringup.run_data import log_lines
 
 MEASUREMENT_TIMEOUT_MS = 20.0  # controller.yaml measurement_timeout
 FALLBACK_LIMIT_MS = 50.0  # issue 6: fallback within 50 ms of sim time

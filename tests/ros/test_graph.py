@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ebrake_bringup.bag_result import result_from_bag
+from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 from ebrake_common.aircraft import load_aircraft
-from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.parameters import load_controller_config
 from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
-from ebrake_tools.bag_result import result_from_bag
-from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
 

@@ -21,9 +21,9 @@ HEAVY = ("torch", "scipy")
 RUN_TIME_MODULES = [
     "ebrake_sim.sim_node",
     "ebrake_controller.controller_node",
-    "ebrake_tools.orchestrator",
-    "ebrake_tools.bag_result",
-    "ebrake_tools.report",
+    "ebrake_bringup.orchestrator",
+    "ebrake_bringup.bag_result",
+    "ebrake_bringup.report",
 ]
 """What ``scripts/run_landing.py`` imports (graph, then the bag's result and the report) and the two nodes' modules."""
 

@@ -11,7 +11,7 @@ import rclpy
 from msg_samples import MESSAGE_TYPES, sample, topic_of
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ebrake_tools.processes import NodeProcess
+from ebrake_bringup.processes import NodeProcess
 
 HERE = Path(__file__).parent
 

@@ -10,8 +10,9 @@ import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory, get_packages_with_prefixes
 
 ROOT = Path(__file__).resolve().parents[2]
-NODE_PACKAGES = ["ebrake_sim", "ebrake_estimator", "ebrake_controller"]
-PYTHON_PACKAGES = ["ebrake_common", *NODE_PACKAGES]
+COMMAND_PACKAGES = ["ebrake_sim", "ebrake_estimator", "ebrake_controller", "ebrake_bringup"]
+"""The packages with ``ros2 run`` executables: the three nodes and the tools' commands."""
+PYTHON_PACKAGES = ["ebrake_common", *COMMAND_PACKAGES]
 ALL_PACKAGES = ["ebrake_msgs", *PYTHON_PACKAGES]
 
 
@@ -32,7 +33,7 @@ def test_package_is_in_ament_index_with_manifest(package):
     assert root.findtext("license") == "Apache-2.0"
 
 
-@pytest.mark.parametrize("package", NODE_PACKAGES)
+@pytest.mark.parametrize("package", COMMAND_PACKAGES)
 def test_executables_are_where_ros2_run_looks(package):
     scripts = console_scripts(package)
     assert scripts, f"{package} declares no console script"

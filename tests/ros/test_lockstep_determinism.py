@@ -14,14 +14,14 @@ import sys
 import numpy as np
 import pytest
 
+from ebrake_bringup.bag_result import result_from_bag
+from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_bringup.node_actions import Action, Actions
+from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 from ebrake_common.aircraft import load_aircraft
-from ebrake_controller.closed_loop import run_closed_loop
 from ebrake_controller.parameters import load_controller_config
 from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
 from ebrake_sim.plant import LandingConfig
-from ebrake_tools.bag_result import result_from_bag
-from ebrake_tools.node_actions import Action, Actions
-from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
 
 SCENARIO, SEED, TOUCHDOWN = "Dry", 4, 30.0
 """A short roll (2.6 s of sim time) that regulates on the estimates."""

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_tools.bag import acknowledged_counts, read_bag
-from ebrake_tools.orchestrator import GraphRunConfig, NodeFailedError, run_graph
-from ebrake_tools.processes import wait_until
-from ebrake_tools.signal_cycles import RUN_LANDING
+from ebrake_bringup.bag import acknowledged_counts, read_bag
+from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
+from ebrake_bringup.processes import wait_until
+from ebrake_bringup.signal_cycles import RUN_LANDING
 
 SHORT_ROLL = {"max_time": 0.6}
 """Sim parameters of a short roll (600 steps at 1 kHz)."""

@@ -30,12 +30,12 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 
 import ebrake_msgs.msg as ebrake_msgs
-from ebrake_tools.bag import CheckpointWriter, acknowledged_counts, make_typestore, read_bag
-from ebrake_tools.bag_batch import BatchWriter
-from ebrake_tools.msg_yaml import message_to_plain
-from ebrake_tools.processes import NodeProcess, wait_until
-from ebrake_tools.raw_waiter import RawSubscriptionWaiter
-from ebrake_tools.recorder import Recorder, RecorderConfig, TopicSpec, recorder_process
+from ebrake_bringup.bag import CheckpointWriter, acknowledged_counts, make_typestore, read_bag
+from ebrake_bringup.bag_batch import BatchWriter
+from ebrake_bringup.msg_yaml import message_to_plain
+from ebrake_bringup.processes import NodeProcess, wait_until
+from ebrake_bringup.raw_waiter import RawSubscriptionWaiter
+from ebrake_bringup.recorder import Recorder, RecorderConfig, TopicSpec, recorder_process
 
 HERE = Path(__file__).resolve()
 SCRIPTS = HERE.parents[2] / "scripts"
@@ -89,7 +89,7 @@ def publish(count: int, rate: float) -> None:
 
 def start_publisher(launcher, env, tmp_path: Path, count: int, rate: float) -> NodeProcess:
     argv = [sys.executable, str(HERE), str(count), str(rate)]
-    # This module imports ebrake_tools, which pytest finds through its pythonpath setting.
+    # This module imports ebrake_bringup, which pytest finds through its pythonpath setting.
     env = {**env, "PYTHONPATH": os.pathsep.join([str(SCRIPTS), env.get("PYTHONPATH", "")])}
     return launcher.add(NodeProcess("counted_publisher", argv, env, tmp_path / "publisher.log").start())
 

@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from ebrake_tools.interrupts import EXIT_INTERRUPTED
-from ebrake_tools.processes import NodeProcess, executable_path, ros_arguments, wait_until
-from ebrake_tools.signal_cycles import RUN_LANDING, graph_cycle, nodes_left, orchestrator_cycle
+from ebrake_bringup.interrupts import EXIT_INTERRUPTED
+from ebrake_bringup.processes import NodeProcess, executable_path, ros_arguments, wait_until
+from ebrake_bringup.signal_cycles import RUN_LANDING, graph_cycle, nodes_left, orchestrator_cycle
 
 SUITE_GRAPH_CYCLES = 1
 """Graph cycles in the suite (4 signalled processes each); the long run is scripts/signal_cycles.py."""

@@ -17,13 +17,13 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from ebrake_bringup.graph import wait_for_publishers
+from ebrake_bringup.processes import start_node
 from ebrake_common.aircraft import load_aircraft
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.landing import LandingConfig, Measurement, simulate_landing
 from ebrake_sim.laws import SlipPI
 from ebrake_sim.sim_node import EARLY_STEPS, SkipAheadSchedule
-from ebrake_tools.graph import wait_for_publishers
-from ebrake_tools.processes import start_node
 
 QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 SEED, RATE_HZ = 7, 200.0

@@ -21,7 +21,7 @@ class _NoAliasLoader(yaml.SafeLoader):
     """Safe loader that refuses aliases (``*name``): no parameter file needs them, and nested
     aliases expand a file of a few hundred bytes into gigabytes (the "billion laughs")."""
 
-    def compose_node(self, parent, index):  # noqa: ANN001, ANN201 (PyYAML's signature)
+    def compose_node(self, parent, index):
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise yaml.composer.ComposerError(
@@ -55,7 +55,7 @@ def read_yaml(path: str | Path, what: str) -> dict[str, Any]:
     if size > MAX_YAML_BYTES:
         raise ValueError(f"{what} {str(path)!r} must be at most {MAX_YAML_BYTES} bytes, got {size}")
     try:
-        doc = yaml.load(path.read_text(), Loader=_NoAliasLoader)  # noqa: S506 (a SafeLoader subclass)
+        doc = yaml.load(path.read_text(), Loader=_NoAliasLoader)
     except yaml.YAMLError as exc:
         raise ValueError(f"{what} {str(path)!r} is not valid YAML: {exc}") from None
     if not isinstance(doc, dict):

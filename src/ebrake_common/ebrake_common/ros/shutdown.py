@@ -30,7 +30,7 @@ helper thread, before anything is destroyed, and ignores later signals. Every no
         node.destroy_node()
         rclpy.try_shutdown()
 
-A parent that starts the node with these signals blocked (``ebrake_tools.processes``) gets
+A parent that starts the node with these signals blocked (``ebrake_bringup.processes``) gets
 them delivered at :meth:`StopSignals.install`, so a stop sent during the imports is honoured
 without a ``KeyboardInterrupt`` traceback.
 """

@@ -24,7 +24,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionMode
 from rosbags.rosbag2.errors import WriterError
 
-from ebrake_tools.bag import CheckpointWriter
+from ebrake_bringup.bag import CheckpointWriter
 
 _INSERT = "INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)"
 """rosbags' own statement (``Sqlite3Writer.write``), so the rows are exactly what it would store."""

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_tools.bag import acknowledged_counts, read_bag
+from ebrake_bringup.bag import acknowledged_counts, read_bag
 
 
 @dataclass(frozen=True)

@@ -94,7 +94,7 @@ class Actions:
         proc = action.process = run.process(action.node)
         if action.kind == "kill":
             if action.node == "recorder" and run.bag is not None:
-                from ebrake_tools.bag import acknowledged_counts
+                from ebrake_bringup.bag import acknowledged_counts
 
                 action.result["acknowledged"] = acknowledged_counts(run.bag)
             if action.tolerate:

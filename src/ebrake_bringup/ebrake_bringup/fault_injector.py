@@ -1,6 +1,6 @@
 """Fault injection into the real graph: an injector node between the nodes, and the hook that starts it.
 
-``python -m ebrake_tools.fault_injector --config FILE`` runs the node ``fault_injector``. For each
+``python -m ebrake_bringup.fault_injector --config FILE`` runs the node ``fault_injector``. For each
 injected topic the producer is remapped to ``/raw<topic>`` (``--ros-args -r``, through
 ``GraphRunConfig.remaps``) and the injector republishes to ``<topic>`` what it receives, with the
 :class:`FaultSpec` faults of that topic applied by plant step: drop (sensor loss), late (delivered
@@ -9,7 +9,7 @@ order), value (a field set to NaN, inf, negative or absurd), stamp (shifted into
 future), stamp_back (the stamp of ``lag`` steps earlier: time jumps back), step (the step shifted).
 It counts what it did per fault into a JSON summary. It subscribes to the simulator's topics only
 once its own outputs and upstream links are matched, so the lockstep start gate still means
-"everyone hears". :class:`InjectorHook` (an ``ebrake_tools.orchestrator.GraphHook``) starts it
+"everyone hears". :class:`InjectorHook` (an ``ebrake_bringup.orchestrator.GraphHook``) starts it
 before the simulator; :func:`with_faults` wires it into a run's configuration.
 """
 
@@ -19,7 +19,6 @@ import argparse
 import copy
 import json
 import math
-import os
 import sys
 import time
 from collections import Counter, deque
@@ -27,7 +26,6 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
-SCRIPTS = Path(__file__).resolve().parents[1]
 RAW = "/raw"
 SENSOR_TOPICS = ("/ground_speed", "/wheel_states")
 INJECTABLE = ("/ground_speed", "/wheel_states", "/friction_estimate", "/brake_command")
@@ -293,7 +291,7 @@ class InjectorHook:
         self.summary_path: Path | None = None
 
     def before_sim(self, run) -> None:
-        from ebrake_tools.processes import NodeProcess
+        from ebrake_bringup.processes import NodeProcess
 
         out = Path(run.config.out_dir) / "faults"
         out.mkdir(parents=True, exist_ok=True)
@@ -307,10 +305,8 @@ class InjectorHook:
         self.summary_path = out / "injector_summary.json"
         path = out / "injector.json"
         path.write_text(json.dumps(config, indent=1))
-        env = dict(run.env)
-        env["PYTHONPATH"] = os.pathsep.join([str(SCRIPTS), *filter(None, [env.get("PYTHONPATH")])])
-        argv = [sys.executable, "-m", "ebrake_tools.fault_injector", "--config", str(path)]
-        proc = NodeProcess("fault_injector", argv, env, run.group.log_dir / "fault_injector.log")
+        argv = [sys.executable, "-m", "ebrake_bringup.fault_injector", "--config", str(path)]
+        proc = NodeProcess("fault_injector", argv, run.env, run.group.log_dir / "fault_injector.log")
         run.group.add(proc.start())
 
     @property
@@ -343,9 +339,9 @@ def with_faults(config, faults: list[FaultSpec]):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m ebrake_tools.fault_injector --config FILE [--ros-args ...]``: run the injector node."""
+    """``python -m ebrake_bringup.fault_injector --config FILE [--ros-args ...]``: run the injector node."""
     argv = sys.argv if argv is None else argv
-    parser = argparse.ArgumentParser(description="fault injector node (see ebrake_tools.fault_injector)")
+    parser = argparse.ArgumentParser(description="fault injector node (see ebrake_bringup.fault_injector)")
     parser.add_argument("--config", type=Path, required=True, help="injector JSON written by InjectorHook")
     from rclpy.utilities import remove_ros_args
 

@@ -8,7 +8,7 @@ checkout on every machine, ``PYTHONPATH`` as :func:`worker_pythonpath` gives).
 A Dask task is one landing, keyed ``<runner>-<landing key>``. A worker that dies takes its running
 landings with it; the scheduler runs them again on another worker (up to
 ``distributed.scheduler.allowed-failures`` times, then the landing is a failed row). Rows are
-written in batches by the client (:class:`~ebrake_tools.campaign.store.ResultStore`), so a killed
+written in batches by the client (:class:`~ebrake_bringup.campaign.store.ResultStore`), so a killed
 campaign loses at most the landings in flight and those finished in the last ``flush_s``.
 """
 
@@ -22,12 +22,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ebrake_tools.campaign.landing import RUNNERS, base_row, run_landing
-from ebrake_tools.campaign.spec import Campaign, Landing
-from ebrake_tools.campaign.store import ResultStore
+from ebrake_bringup.campaign.landing import RUNNERS, base_row, run_landing
+from ebrake_bringup.campaign.spec import Campaign, Landing
+from ebrake_bringup.campaign.store import ResultStore
 
-ROOT = Path(__file__).resolve().parents[3]
-SOURCE_PACKAGES = ("ebrake_sim", "ebrake_estimator", "ebrake_controller")
+ROOT = Path(__file__).resolve().parents[4]
+SOURCE_PACKAGES = ("ebrake_common", "ebrake_sim", "ebrake_estimator", "ebrake_controller", "ebrake_bringup")
 ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 """Thread-pool variables set to 1 for the workers: the worker processes are the parallelism."""
 LOCAL_WORKER_TTL = "30 minutes"
@@ -38,15 +38,15 @@ PREFLIGHT_TIMEOUT_S = 600.0
 
 
 def worker_pythonpath() -> str:
-    """PYTHONPATH a worker needs: the source packages, then scripts/ (ebrake_tools), then the caller's."""
-    paths = [str(ROOT / "src" / p) for p in SOURCE_PACKAGES] + [str(ROOT / "scripts")]
+    """PYTHONPATH a worker needs: the source packages of this checkout, then the caller's."""
+    paths = [str(ROOT / "src" / p) for p in SOURCE_PACKAGES]
     rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p not in paths]
     return os.pathsep.join(paths + rest)
 
 
 def _preflight() -> dict[str, Any]:
     """Runs on a worker: what it imports, and its thread settings."""
-    import ebrake_tools.campaign.landing as task
+    import ebrake_bringup.campaign.landing as task
 
     return {"module": task.__file__, "pid": os.getpid(), **{k: os.environ.get(k) for k in ONE_THREAD}}
 
@@ -225,6 +225,6 @@ def run_pending(
     if not stats.interrupted:
         try:
             stats.worker_peak_rss = client.run(_peak_rss)
-        except Exception:  # noqa: BLE001 - a figure, not a result: a worker gone at the end just has none
+        except Exception:
             stats.worker_peak_rss = {}
     return stats

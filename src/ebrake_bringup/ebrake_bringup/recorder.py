@@ -2,8 +2,8 @@
 
 The ROS side of recording: discovering topics, subscribing with a QoS that matches what the
 publishers offer, taking the serialized messages without an executor (one rcl wait set over
-every subscription, :class:`ebrake_tools.raw_waiter.RawSubscriptionWaiter`) and writing them in
-batches (:class:`ebrake_tools.bag_batch.BatchWriter`). The command line is ``scripts/record.py``.
+every subscription, :class:`ebrake_bringup.raw_waiter.RawSubscriptionWaiter`) and writing them in
+batches (:class:`ebrake_bringup.bag_batch.BatchWriter`). The command line is :mod:`ebrake_bringup.commands.record`.
 
 Acknowledged messages: with the sqlite3 storage the recorder writes what it took in one
 transaction per ``commit_period``, commits it and then rewrites ``metadata.yaml``; a message
@@ -38,12 +38,13 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.typesys import TypesysError
 
-from ebrake_tools.bag import STORAGES, make_typestore, types_from_msg_dir
-from ebrake_tools.bag_batch import BatchWriter
-from ebrake_tools.processes import NodeProcess
-from ebrake_tools.raw_waiter import RawSubscriptionWaiter, Row
+from ebrake_bringup.bag import STORAGES, make_typestore, types_from_msg_dir
+from ebrake_bringup.bag_batch import BatchWriter
+from ebrake_bringup.processes import NodeProcess
+from ebrake_bringup.raw_waiter import RawSubscriptionWaiter, Row
 
-RECORD_SCRIPT = Path(__file__).resolve().parent.parent / "record.py"
+RECORD_SCRIPT = Path(__file__).resolve().with_name("commands") / "record.py"
+"""The ``record`` command (``ros2 run ebrake_bringup record``, ``scripts/record.py``), run as a script."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -557,7 +558,7 @@ def record_command(
     script: str | Path = RECORD_SCRIPT,
     **options: object,
 ) -> list[str]:
-    """Command line that runs ``scripts/record.py``.
+    """Command line that runs the ``record`` command.
 
     Parameters
     ----------

@@ -15,16 +15,16 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # reports are files; no display is needed or assumed
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
-from ebrake_controller.closed_loop import ClosedLoopResult  # noqa: E402
-from ebrake_controller.interfaces import MODE_FALLBACK  # noqa: E402
-from ebrake_controller.metrics import MetricSettings, RunMetrics, compute_metrics, transition_metrics  # noqa: E402
+from ebrake_bringup.closed_loop import ClosedLoopResult
+from ebrake_bringup.metrics import MetricSettings, RunMetrics, compute_metrics, transition_metrics
+from ebrake_controller.interfaces import MODE_FALLBACK
 
 WHEEL = 0
 """The paper reports the left wheel (symmetric operation); so do the plots."""

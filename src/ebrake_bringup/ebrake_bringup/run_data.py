@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_tools.fault_injector import NO_COMMAND
+from ebrake_bringup.fault_injector import NO_COMMAND
 
 # --------------------------------------------------------------------------------------------
 # Analysis of a run's bag
@@ -59,7 +59,7 @@ class RunData:
 
     @classmethod
     def from_bag(cls, bag: Path) -> RunData:
-        from ebrake_tools.bag import iter_messages
+        from ebrake_bringup.bag import iter_messages
 
         truth: dict[int, tuple[float, float, float]] = {}
         commands: dict[int, object] = {}
@@ -178,8 +178,8 @@ def bound_violation(data: RunData, skip: set[int] | frozenset = frozenset()) -> 
 
 def reference_commands(scenario: str, seed: int, max_time: float, policy: str = "mlp") -> np.ndarray:
     """Commands of the fault-free in-process closed loop for the same run, (K + 1, 2) N m."""
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_common.aircraft import load_aircraft
-    from ebrake_controller.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor
     from ebrake_sim.landing import LandingConfig

@@ -1,7 +1,7 @@
 """rosbag2 files on disk: type definitions, a crash-robust writer, and reading a bag into numpy arrays.
 
 Pure Python (``rosbags`` and numpy, no rclpy), so that a report can be built from a recorded
-bag on any machine. The ROS side of recording lives in :mod:`ebrake_tools.recorder`.
+bag on any machine. The ROS side of recording lives in :mod:`ebrake_bringup.recorder`.
 
 Crash robustness (sqlite3 storage): :class:`CheckpointWriter` commits one sqlite transaction per
 batch and only then rewrites ``metadata.yaml`` (atomically, by rename), so at any instant the

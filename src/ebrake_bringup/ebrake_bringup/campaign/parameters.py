@@ -6,7 +6,7 @@ Names (``docs/campaign.md``):
     A field of :class:`~ebrake_common.aircraft.AircraftParams` (``aircraft.mass``, ...).
 ``actuator.<field>``, ``actuator.preset``
     A field of :class:`~ebrake_common.actuator.ActuatorParams`, or a named preset of the code
-    (:func:`~ebrake_tools.campaign.registry.actuator_presets`); the preset is applied first.
+    (:func:`~ebrake_bringup.campaign.registry.actuator_presets`); the preset is applied first.
 ``sensors.<field>``, ``sensors.noise_scale``
     A field of :class:`~ebrake_sim.sensors.SensorParams`, or a factor (>= 0) on the three noise
     standard deviations, applied after the fields.
@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
+from ebrake_bringup.campaign.registry import actuator_presets
 from ebrake_common.actuator import ActuatorParams, load_actuator
 from ebrake_common.aircraft import AircraftParams, load_aircraft
 from ebrake_controller.controller import ControllerConfig
@@ -39,7 +40,6 @@ from ebrake_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from ebrake_controller.parameters import config_from_parameters, read_parameters
 from ebrake_sim.plant import LandingConfig
 from ebrake_sim.sensors import SensorParams, load_sensors
-from ebrake_tools.campaign.registry import actuator_presets
 
 ALIASES = {
     "mass": "aircraft.mass",

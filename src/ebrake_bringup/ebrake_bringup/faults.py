@@ -2,8 +2,8 @@
 
 :data:`SCENARIOS` maps a name to a function ``(out_dir) -> ScenarioResult``; ``tests/ros/test_faults.py``
 asserts on the figures and ``scripts/run_faults.py`` prints them (docs/faults.md). The injector is
-:mod:`ebrake_tools.fault_injector`, the node actions :mod:`ebrake_tools.node_actions`, the bag
-analysis :mod:`ebrake_tools.run_data`.
+:mod:`ebrake_bringup.fault_injector`, the node actions :mod:`ebrake_bringup.node_actions`, the bag
+analysis :mod:`ebrake_bringup.run_data`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_tools.fault_injector import (
+from ebrake_bringup.fault_injector import (
     MODE_FALLBACK,
     MODE_REGULATING,
     MODE_RELEASED,
@@ -27,8 +27,8 @@ from ebrake_tools.fault_injector import (
     value_fault,
     with_faults,
 )
-from ebrake_tools.node_actions import Action, Actions
-from ebrake_tools.run_data import RunData, bound_violation, log_lines, reference_commands
+from ebrake_bringup.node_actions import Action, Actions
+from ebrake_bringup.run_data import RunData, bound_violation, log_lines, reference_commands
 
 # --------------------------------------------------------------------------------------------
 # Scenarios
@@ -77,7 +77,7 @@ after ``lockstep_timeout``), as the nodes did by default before. Such a run depe
 
 def _config(out_dir: Path, bounded: bool = True, **kwargs):
     """The scenarios' graph run; ``bounded`` adds the bounded-wait lockstep parameters (the scenario's own win)."""
-    from ebrake_tools.orchestrator import GraphRunConfig
+    from ebrake_bringup.orchestrator import GraphRunConfig
 
     if bounded:
         kwargs["sim_params"] = {**BOUNDED_LOCKSTEP_SIM, **kwargs.get("sim_params", {})}
@@ -145,7 +145,7 @@ wait of 1 s wall instead of 0.25 s; no wall time is asserted."""
 
 def scenario_measurements(out_dir: Path) -> ScenarioResult:
     """Faults 2-4 on the sensor topics: loss, late, duplicate, out of order; bad values; bad stamps."""
-    from ebrake_tools.orchestrator import run_graph
+    from ebrake_bringup.orchestrator import run_graph
 
     started = time.monotonic()
     config, hook = with_faults(
@@ -293,7 +293,7 @@ time to be discovered and to answer (and the nodes to publish the rejections) be
 
 def scenario_estimates(out_dir: Path) -> ScenarioResult:
     """Faults 3-5 on estimates and commands, and bad runtime parameters on all three nodes."""
-    from ebrake_tools.orchestrator import run_graph
+    from ebrake_bringup.orchestrator import run_graph
 
     started = time.monotonic()
     faults, command_faults = _estimate_faults()
@@ -357,7 +357,7 @@ KILL_AT, RESTART_AT = 0.3, 0.4
 
 def scenario_estimator_restart(out_dir: Path) -> ScenarioResult:
     """Fault 1: the estimator is SIGKILLed mid-roll and started again; the roll goes on in fallback."""
-    from ebrake_tools.orchestrator import run_graph
+    from ebrake_bringup.orchestrator import run_graph
 
     started = time.monotonic()
     actions = [Action(KILL_AT, "kill", "estimator"), Action(RESTART_AT, "restart", "estimator")]
@@ -408,8 +408,8 @@ PAUSE_MAX_TIME = 0.9
 
 def scenario_delay_and_recorder(out_dir: Path) -> ScenarioResult:
     """Faults 6 and 7: the controller is stopped (slow callbacks) so steps are missed; the recorder is SIGKILLed."""
-    from ebrake_tools.bag import read_bag
-    from ebrake_tools.orchestrator import run_graph
+    from ebrake_bringup.bag import read_bag
+    from ebrake_bringup.orchestrator import run_graph
 
     started = time.monotonic()
     actions = [
@@ -447,7 +447,7 @@ def scenario_node_failure(out_dir: Path, node: str = "controller") -> ScenarioRe
     """The orchestrator names a node that dies mid-roll (not a planned fault) and leaves no process behind."""
     import subprocess
 
-    from ebrake_tools.orchestrator import NodeFailedError, run_graph
+    from ebrake_bringup.orchestrator import NodeFailedError, run_graph
 
     started = time.monotonic()
 

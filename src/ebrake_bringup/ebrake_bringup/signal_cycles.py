@@ -22,15 +22,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ebrake_tools.interrupts import EXIT_INTERRUPTED
-from ebrake_tools.processes import NodeProcess, executable_path, ros_arguments
-from ebrake_tools.recorder import RECORD_SCRIPT, recorder_process
+from ebrake_bringup.interrupts import EXIT_INTERRUPTED
+from ebrake_bringup.processes import NodeProcess, executable_path, ros_arguments
+from ebrake_bringup.recorder import RECORD_SCRIPT, recorder_process
 
 PATTERNS = ("INT", "TERM", "INT,INT", "INT,TERM")
 """Signal sequences sent to one process."""
 BAD_LOG_MARKERS = ("Traceback", "Fatal Python error", "Segmentation fault")
 """Log text that makes an exit bad even with the right status."""
-RUN_LANDING = Path(__file__).resolve().parent.parent / "run_landing.py"
+RUN_LANDING = Path(__file__).resolve().with_name("commands") / "run_landing.py"
 EXIT_WAIT_S = 60.0
 """Wall seconds a signalled process gets to exit before the cycle calls it hung (and kills it)."""
 
@@ -77,7 +77,7 @@ def _judge(proc: NodeProcess, pattern: str, delay: float, expected: tuple[int, .
     outcome = Outcome(proc.name, pattern, delay, None)
     try:
         outcome.code = proc.wait(EXIT_WAIT_S)
-    except Exception:  # noqa: BLE001 - a hung process is an outcome, not an error of the driver
+    except Exception:
         outcome.problems.append(f"still running {EXIT_WAIT_S:.0f} s after the signal")
         proc.stop(grace=1.0)
         outcome.code = proc.returncode

@@ -54,7 +54,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ebrake_controller.closed_loop import ClosedLoopResult
+from ebrake_bringup.closed_loop import ClosedLoopResult
 from ebrake_controller.interfaces import MODE_FALLBACK, MODE_REGULATING, STATUS_DEGRADED, STATUS_OK
 
 

@@ -1,5 +1,5 @@
 """Rebuild a closed-loop run from its rosbag2 recording, so the graph and the in-process
-loop are reported and compared by the same code (``ebrake_controller.metrics``)."""
+loop are reported and compared by the same code (``ebrake_bringup.metrics``)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_controller.closed_loop import NO_MODE, ClosedLoopResult, EstimateHistory
+from ebrake_bringup.bag import BagData, read_bag
+from ebrake_bringup.closed_loop import NO_MODE, ClosedLoopResult, EstimateHistory
 from ebrake_sim.landing import LandingResult
-from ebrake_tools.bag import BagData, read_bag
 
 TOPICS = ("/ground_truth", "/ground_speed", "/wheel_states", "/brake_command", "/friction_estimate", "/sim_status")
 

@@ -41,12 +41,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ebrake_controller.metrics import MetricSettings
+from ebrake_bringup.campaign.parameters import canonical_name, resolve
+from ebrake_bringup.campaign.registry import policies as known_policies
+from ebrake_bringup.campaign.registry import scenario_file, scenario_groups
+from ebrake_bringup.metrics import MetricSettings
 from ebrake_estimator.pipeline import EstimatorSettings
 from ebrake_sim.runway import load_scenario
-from ebrake_tools.campaign.parameters import canonical_name, resolve
-from ebrake_tools.campaign.registry import policies as known_policies
-from ebrake_tools.campaign.registry import scenario_file, scenario_groups
 
 TOP_KEYS = ("name", "description", "scenarios", "policies", "seeds", "constants", "grid", "draws", "graph")
 DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers", "choice")

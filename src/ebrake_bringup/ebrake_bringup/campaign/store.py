@@ -84,7 +84,7 @@ class ResultStore:
         CampaignLockedError
             If another process holds it.
         """
-        handle = open(self.folder / LOCK, "a")  # noqa: SIM115 - held for the campaign's life
+        handle = open(self.folder / LOCK, "a")
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

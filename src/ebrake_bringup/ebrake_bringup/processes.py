@@ -18,7 +18,7 @@ from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_prefix
 
-from ebrake_tools.interrupts import STOP_SIGNALS, deferred
+from ebrake_bringup.interrupts import STOP_SIGNALS, deferred
 
 STOP_GRACE_S = 5.0
 """Wall seconds a node gets to exit after SIGINT before SIGTERM, then SIGKILL."""
@@ -99,7 +99,7 @@ class NodeProcess:
     def start(self) -> NodeProcess:
         """Start the child in its own process group (a stop signal to us waits until it is tracked)."""
         with deferred():
-            out = open(self.log_path, "wb") if self.log_path else None  # noqa: SIM115 - the child owns it
+            out = open(self.log_path, "wb") if self.log_path else None
             # The child inherits the signal mask of the thread that forks it.
             mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if self.hold_stop_signals else None
             try:

@@ -1,6 +1,6 @@
 """An attacker in the graph's domain (plain DDS: anyone may publish), and the hook that starts it.
 
-``python -m ebrake_tools.attacker --kind KIND [--count N]`` joins the domain as an ordinary node and,
+``python -m ebrake_bringup.attacker --kind KIND [--count N]`` joins the domain as an ordinary node and,
 driven by the simulator's own /wheel_states:
 
 - ``impostor``: for each step k, a /brake_command for step k at ``IMPOSTOR_TORQUE`` (no session);
@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import os
 import sys
 from pathlib import Path
 
@@ -29,7 +28,6 @@ FLOOD_STEP_OFFSET = 1_000_000
 FORGED_MARK = "f"
 """frame_id of the attacker's forged measurements (within the nodes' 256-character bound): it skips its own."""
 KINDS = ("impostor", "future", "flood", "bigstring")
-SCRIPTS = Path(__file__).resolve().parents[1]
 
 
 def _stamp(msg, step: int, rate_hz: float) -> None:
@@ -134,14 +132,12 @@ class AttackerHook:
         self.summary_path: Path | None = None
 
     def before_sim(self, run) -> None:
-        from ebrake_tools.processes import NodeProcess, wait_until
+        from ebrake_bringup.processes import NodeProcess, wait_until
 
         self.summary_path = Path(run.config.out_dir) / "attacker.json"
-        env = dict(run.env)
-        env["PYTHONPATH"] = os.pathsep.join([str(SCRIPTS), *filter(None, [env.get("PYTHONPATH")])])
-        argv = [sys.executable, "-m", "ebrake_tools.attacker", "--kind", self.kind, "--count", str(self.count),
+        argv = [sys.executable, "-m", "ebrake_bringup.attacker", "--kind", self.kind, "--count", str(self.count),
                 "--rate", str(self.rate_hz), "--summary", str(self.summary_path)]  # fmt: skip
-        run.group.add(NodeProcess("attacker", argv, env, run.group.log_dir / "attacker.log").start())
+        run.group.add(NodeProcess("attacker", argv, run.env, run.group.log_dir / "attacker.log").start())
         # The attacker listens to /wheel_states: one more reader the simulator's start gate does not wait for.
         # The graph cache is filled by discovery, so counting needs no executor turn.
         readers = 3 + (run.bag is not None)

@@ -23,14 +23,14 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ebrake_bringup.campaign.parameters import Resolved, resolve
+from ebrake_bringup.campaign.registry import scenario_file
+from ebrake_bringup.campaign.spec import Landing, file_sha256
+from ebrake_bringup.closed_loop import ClosedLoopResult, run_closed_loop
+from ebrake_bringup.metrics import MetricSettings, RunMetrics, compute_metrics
 from ebrake_common.aircraft import AircraftParams
-from ebrake_controller.closed_loop import ClosedLoopResult, run_closed_loop
 from ebrake_controller.interfaces import STATUS_DEGRADED, STATUS_OK
-from ebrake_controller.metrics import MetricSettings, RunMetrics, compute_metrics
 from ebrake_estimator.pipeline import EstimatorPipeline, EstimatorSettings, load_predictor
-from ebrake_tools.campaign.parameters import Resolved, resolve
-from ebrake_tools.campaign.registry import scenario_file
-from ebrake_tools.campaign.spec import Landing, file_sha256
 
 STEADY_AFTER = 1.0
 """Time after touchdown from which the estimator's normalized sigma counts as steady, s (as scripts/campaign.py)."""
@@ -96,8 +96,8 @@ def _aircraft_file(resolved: Resolved, folder: Path) -> Path:
 
 def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved) -> tuple[ClosedLoopResult, int]:
     """The landing through the ROS graph (lockstep, recorded), rebuilt from its bag, and its missed steps."""
-    from ebrake_tools.bag_result import result_from_bag
-    from ebrake_tools.orchestrator import GraphRunConfig, run_graph
+    from ebrake_bringup.bag_result import result_from_bag
+    from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
 
     out_dir.mkdir(parents=True, exist_ok=False)
     aircraft_file = str(_aircraft_file(resolved, out_dir))
@@ -196,7 +196,7 @@ def run_landing(
         row.update(metrics.as_dict())
         row["normalized_sigma_steady"] = steady_normalized_sigma(result)
         row.update(status="ok", reason=str(result.landing.reason), steps=int(len(result.landing)))
-    except Exception as exc:  # noqa: BLE001 - a failing landing is a row, the campaign goes on
+    except Exception as exc:
         text = "".join(traceback.format_exception_only(type(exc), exc)).strip()
         row["error"] = text[:ERROR_CHARS]
     row["wall_s"] = time.perf_counter() - wall

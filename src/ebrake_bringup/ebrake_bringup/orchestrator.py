@@ -6,7 +6,7 @@ lets the simulator run the roll in lockstep (or wall-clock) mode to its end, and
 everything. A child that exits with an error, or Ctrl-C, stops all the others; the
 failure names the node. Nothing is left running in any case.
 
-For fault injection (``ebrake_tools.fault_injector``) a run can remap topics of a node
+For fault injection (``ebrake_bringup.fault_injector``) a run can remap topics of a node
 (``GraphRunConfig.remaps``) and carry hooks (``GraphRunConfig.hooks``, see :class:`GraphHook`)
 that start extra processes before the simulator and act during the roll (kill, restart or pause
 a node, set parameters); a node a hook stops on purpose is not a failure of the run.
@@ -28,17 +28,17 @@ from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
+from ebrake_bringup.bag import acknowledged_counts
+from ebrake_bringup.completeness import TopicLoss, bag_losses
+from ebrake_bringup.domain import apply_to_current_process, reserve_domain_id
+from ebrake_bringup.graph import wait_for_publishers, wait_for_subscribers
+from ebrake_bringup.processes import NodeGroup, NodeProcess
+from ebrake_bringup.recorder import recorder_process
 from ebrake_common.stall import STALL_EXIT, stalled_node
 from ebrake_controller.setpoint import POLICIES
 from ebrake_msgs.msg import BrakeCommand, SimStatus, WheelStates
 from ebrake_sim.actuator_presets import check_preset_name
 from ebrake_sim.plant import LandingConfig
-from ebrake_tools.bag import acknowledged_counts
-from ebrake_tools.completeness import TopicLoss, bag_losses
-from ebrake_tools.domain import apply_to_current_process, reserve_domain_id
-from ebrake_tools.graph import wait_for_publishers, wait_for_subscribers
-from ebrake_tools.processes import NodeGroup, NodeProcess
-from ebrake_tools.recorder import recorder_process
 
 MODES = ("lockstep", "wall_clock")
 GRAPH_TOPICS = (
