@@ -19,9 +19,10 @@ from rosgraph_msgs.msg import Clock
 
 from ebrake_common.aircraft import load_aircraft
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
+from ebrake_sim.command_gate import EARLY_STEPS
 from ebrake_sim.landing import LandingConfig, Measurement, simulate_landing
 from ebrake_sim.laws import SlipPI
-from ebrake_sim.sim_node import EARLY_STEPS, SkipAheadSchedule
+from ebrake_sim.skip_ahead import SkipAheadSchedule
 from ebrake_tools.graph import wait_for_publishers
 from ebrake_tools.processes import start_node
 

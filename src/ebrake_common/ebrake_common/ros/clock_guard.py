@@ -17,10 +17,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from ebrake_common.log_throttle import LogThrottle
+from ebrake_common.roll_limits import MAX_TIME_S
 from ebrake_common.ros.input_guard import InputGuard
 
-MAX_TIME_S = 3600.0
-"""Longest roll the simulator node runs (upper end of its ``max_time``), s: no plant time lies beyond it."""
 CLOCK_MARGIN_S = 1.0
 """Slack above ``MAX_TIME_S`` for the final step after a roll ends at its time limit, s."""
 
