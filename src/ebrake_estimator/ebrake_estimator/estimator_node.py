@@ -1,23 +1,10 @@
 """ROS 2 node ``estimator``: online optimal-slip estimate with MC-dropout uncertainty, per wheel.
 
-Thin shell around :class:`ebrake_estimator.pipeline.EstimatorPipeline` (the same object the
-in-process closed loop runs): it pairs ``/ground_speed`` and ``/wheel_states`` of one plant
-step, feeds them to the pipeline, and publishes each wheel's ``/friction_estimate`` on the
-pipeline's ticks (every ``decimation`` plant steps, i.e. at plant rate / decimation on sim
-time).
-
-A missing, corrupt or incompatible model file stops the node at startup with an error naming
-the path and the problem (exit status 2). Out-of-range parameters are rejected with the reason;
-every parameter is read at startup only, so a runtime update is refused (logged and counted).
-
-Every measurement is checked first (:mod:`ebrake_common.ros.input_guard`): a stamp that does not match
-its step (``rate_hz``: stale, in the future, jumping back), a duplicate or out-of-order step, or
-a value outside ``limits.*`` (NaN, inf, negative, absurd) is rejected with a log line naming
-topic, field and value and a counter on ``/diagnostics``; a rejected value enters the pipeline
-as missing (NaN), which drops that wheel's pair. A step whose other measurement never comes
-(sensor loss) is still fed, with the missing part as NaN, once the topics have moved past it,
-so the ticks go on (late) and the estimates turn STALE instead of stopping. Pairs the pipeline itself
-rejects (low speed, locked wheel, ...) are counted in ``FrictionEstimate.rejected``.
+Thin shell around :class:`ebrake_estimator.pipeline.EstimatorPipeline` (the object the in-process closed
+loop runs): each step's two measurements, checked (:mod:`ebrake_common.ros.input_guard`) and paired
+(:class:`~ebrake_estimator.step_pairing.StepPairing`), feed the pipeline, and each wheel's
+``/friction_estimate`` goes out on its ticks (every ``decimation`` plant steps). Parameters, statuses,
+what is rejected and the exit statuses: docs/nodes.md, ``estimator_node``.
 """
 
 from __future__ import annotations
@@ -37,7 +24,6 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_common.aircraft import load_aircraft
-from ebrake_common.measurement import Measurement
 from ebrake_common.ros.clock_guard import guard_time_source
 from ebrake_common.ros.input_guard import (
     DIAGNOSTICS_TOPIC,
@@ -59,8 +45,9 @@ from ebrake_common.step_reach import StepReach
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.estimate import SlipEstimate
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
-from ebrake_estimator.peak_evidence import PeakEvidenceParams
+from ebrake_estimator.peak_evidence import PARAMETER_TABLE, PeakEvidenceParams
 from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
+from ebrake_estimator.step_pairing import MAX_OPEN_STEPS, StepPairing
 from ebrake_msgs.msg import FrictionEstimate, GroundSpeed, WheelStates
 
 NOTES = {
@@ -71,23 +58,12 @@ QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 ESTIMATE_QOS = QoSProfile(
     depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
-"""Estimates are latched: a subscription matched a moment after a tick still gets it.
-
-The writer's history is also what a reliable reader that fell behind is repaired from, so it is as
-deep as the simulator's (2,500 steps of ticks). At depth 100 (250 steps) one CI run's recorder, on a
-loaded machine, never got 2 ticks of an open-loop roll that the brake had received."""
+"""Estimates are latched: a subscription matched a moment after a tick still gets it. The history is also what a
+reliable reader that fell behind is repaired from, so it is as deep as the simulator's (2,500 steps of ticks)."""
 SPEED, WHEELS = "/ground_speed", "/wheel_states"
-MOVED_ON_STEPS = 50
-"""A step still missing a measurement when a topic is this many steps further is fed with the part as NaN.
-
-Well above the 10 steps by which the simulator may run ahead between two estimator ticks (the waiter
-hands messages over topic by topic, so one topic can be that far ahead within a batch)."""
-MAX_OPEN_STEPS = 200
-"""Steps kept waiting for their second measurement; beyond, the oldest is fed with the missing part as NaN."""
 REACH_STEPS_PER_S = 10_000.0
-"""Fastest the simulator can run ahead of this node, steps per wall s (the controller waits 2 ms a tick at least
-once the estimates count as late); with ``MAX_OPEN_STEPS`` of slack it bounds the steps a message may claim
-(ebrake_common.step_reach): a forged step a million ahead would otherwise make every real step out of order."""
+"""Fastest the simulator can run ahead of this node, steps per wall s; with ``MAX_OPEN_STEPS`` of slack it bounds the
+steps a message may claim (ebrake_common.step_reach): a forged step far ahead cannot put every real one out of order."""
 DIAGNOSTICS_EVERY = 100
 """Fed steps between two /diagnostics messages; one also follows a new rejection (>= 10 steps apart)."""
 DIAGNOSTICS_MIN_GAP = 10
@@ -95,19 +71,6 @@ SERVICE_EVERY = 200
 """Loop turns between two executor turns (parameter services, graph events)."""
 IDLE_WAIT_S = 0.05
 """Longest wait per loop turn, wall s (bounds the reaction to SIGINT)."""
-
-
-EVIDENCE_PARAMETERS = (
-    ("horizon", "record of pairs fitted at each tick, s", 0.0, 2.0),
-    ("block", "blocks the pairs are averaged over, s (at most horizon / 4)", 0.0, 0.5),
-    ("significance", "standard errors the friction slope must exceed to bound lambda*, 1", 0.0, 20.0),
-    ("min_spread", "standard deviation of the block slips below which the fit says nothing, 1", 0.0, 0.1),
-    ("memory", "how long a bound on lambda* is kept, s", 0.0, 10.0),
-    ("jump", "change of the estimate between ticks that forgets the bounds and the record, 1", 0.0, 1.0),
-    ("level_change", "relative change of friction that forgets a bound (another surface), 1", 0.0, 1.0),
-    ("margin", "fraction of the estimate by which it must lie outside the bounds to be contradicted, 1", 0.0, 1.0),
-)
-"""The ``evidence.*`` parameters: fields of :class:`PeakEvidenceParams`, description, declared range."""
 
 
 def _float_param(description: str, low: float, high: float) -> ParameterDescriptor:
@@ -163,7 +126,7 @@ class EstimatorNode(Node):
         evidence_defaults = PeakEvidenceParams()
         evidence = {
             name: p(f"evidence.{name}", getattr(evidence_defaults, name), _float_param(text, low, high)).value
-            for name, text, low, high in EVIDENCE_PARAMETERS
+            for name, text, low, high in PARAMETER_TABLE
         }
         self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
         self._limits = declare_limits(self, read_only=True)
@@ -190,11 +153,7 @@ class EstimatorNode(Node):
         # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.
         predictor.predict(np.full(2 * window, 0.05))
         self.pipeline.reset(seed)
-        # Open steps: step -> [speed, (rates, torques), time]; a part is None until its message came.
-        self._open: dict[int, list] = {}
-        self._last = {SPEED: -1, WHEELS: -1}
-        self._fed = 0
-        self._last_fed = -1
+        self._pairing = StepPairing((SPEED, WHEELS))
         self._reach = StepReach(REACH_STEPS_PER_S, MAX_OPEN_STEPS)
         self._diag_step, self._diag_total = -DIAGNOSTICS_EVERY, -1
         self._pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
@@ -228,25 +187,20 @@ class EstimatorNode(Node):
         k = msg.step
         stamp = msg.header.stamp
         why = self._step_clock.stamp_problem(k, stamp.sec, stamp.nanosec)
+        pairing = self._pairing
         if why is not None:
             self.guard.reject(topic, "header.stamp", stamp_seconds(stamp), why, k)
-            if k in self._open or (k == self._last[topic] + 1 and k > self._last_fed):
-                return self._open.setdefault(k, [None, None, self._step_clock.time(k)]), False
+            if pairing.takes_bad_stamp(topic, k):
+                return pairing.part(k, self._step_clock.time(k)), False
             return None, False
-        why = self._reach.problem(k) or step_problem(k, self._last[topic])
-        if why is None and k <= self._last_fed and k not in self._open:
-            # Fed already (with this part missing, once the other topic had moved on): feeding it again
-            # would repeat the step with half its data NaN and republish its tick out of order.
-            why = f"late: step {self._last_fed} already fed"
+        why = self._reach.problem(k) or step_problem(k, pairing.last[topic])
+        if why is None and pairing.already_fed(k):
+            why = f"late: step {pairing.last_fed} already fed"
         if why is not None:
             self.guard.reject(topic, "step", k, why, k)
             return None, False
-        self._last[topic] = k
         self._reach.accepted(k)
-        part = self._open.get(k)
-        if part is None:
-            part = self._open[k] = [None, None, self._step_clock.time(k)]
-        return part, True
+        return pairing.take(topic, k, self._step_clock.time(k)), True
 
     def _on_speed(self, msg: GroundSpeed) -> None:
         part, usable = self._accept(SPEED, msg)
@@ -262,36 +216,12 @@ class EstimatorNode(Node):
         part[1] = checked_wheels(self.guard, self._limits, WHEELS, msg) if usable else (nan_pair, nan_pair)
 
     def _feed(self) -> None:
-        """Feed the open steps in order: complete ones, and those whose missing part can no longer come.
-
-        Called after each batch of messages (the waiter hands them over topic by topic). Each
-        topic delivers in order, so a part is lost once its own topic delivered a later step; a
-        step ``MOVED_ON_STEPS`` behind the newest message is fed anyway (the simulator moved on).
-        """
-        open_steps = self._open
-        while open_steps:
-            k = min(open_steps)
-            speed, wheels, stamp = open_steps[k]
-            if speed is None or wheels is None:
-                last_speed, last_wheels = self._last[SPEED], self._last[WHEELS]
-                lost = (speed is not None or last_speed > k) and (wheels is not None or last_wheels > k)
-                moved_on = max(last_speed, last_wheels) >= k + MOVED_ON_STEPS
-                if not (lost or moved_on or len(open_steps) > MAX_OPEN_STEPS):
-                    return
-            del open_steps[k]
-            rates, torques = wheels if wheels is not None else ((math.nan, math.nan), (math.nan, math.nan))
-            measurement = Measurement(
-                step=k,
-                time=stamp,
-                speed=math.nan if speed is None else speed,
-                wheel_rates=rates,
-                torques=torques,
-            )
+        """Feed the steps the pairing hands on (called after each batch of messages) and publish their ticks."""
+        guard = self.guard
+        for measurement in self._pairing.ready():
             for estimate in self.pipeline.update(measurement):
                 self._publish(estimate)
-            self._fed += 1
-            guard = self.guard
-            self._last_fed = k
+            k = measurement.step
             if k % DIAGNOSTICS_EVERY == 0 or (
                 guard.total != self._diag_total and k - self._diag_step >= DIAGNOSTICS_MIN_GAP
             ):
@@ -299,12 +229,12 @@ class EstimatorNode(Node):
 
     def _publish_diagnostics(self, k: int) -> None:
         self._diag_step, self._diag_total = k, self.guard.total
-        extra = {"fed_step": k, "steps_fed": self._fed}
+        extra = {"fed_step": k, "steps_fed": self._pairing.fed}
         self._pub_diag.publish(self.guard.diagnostics(self._step_clock.stamp_ns(k), extra))
 
     def _diagnostics_now(self) -> None:
         """/diagnostics now, stamped with the last fed step (a parameter was rejected between steps)."""
-        self._publish_diagnostics(max(self._last_fed, 0))
+        self._publish_diagnostics(max(self._pairing.last_fed, 0))
 
     def destroy_node(self) -> None:
         """Release the executor and the lockstep wait set first, then the node (see ``SubscriptionWaiter.destroy``)."""

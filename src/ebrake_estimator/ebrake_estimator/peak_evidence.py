@@ -44,6 +44,18 @@ from dataclasses import dataclass
 from ebrake_common.checks import check_number
 from ebrake_common.slope_fit import slope_and_z
 
+PARAMETER_TABLE = (
+    ("horizon", "record of pairs fitted at each tick, s", 0.0, 2.0),
+    ("block", "blocks the pairs are averaged over, s (at most horizon / 4)", 0.0, 0.5),
+    ("significance", "standard errors the friction slope must exceed to bound lambda*, 1", 0.0, 20.0),
+    ("min_spread", "standard deviation of the block slips below which the fit says nothing, 1", 0.0, 0.1),
+    ("memory", "how long a bound on lambda* is kept, s", 0.0, 10.0),
+    ("jump", "change of the estimate between ticks that forgets the bounds and the record, 1", 0.0, 1.0),
+    ("level_change", "relative change of friction that forgets a bound (another surface), 1", 0.0, 1.0),
+    ("margin", "fraction of the estimate by which it must lie outside the bounds to be contradicted, 1", 0.0, 1.0),
+)
+"""The node's ``evidence.*`` parameters: field of :class:`PeakEvidenceParams`, description, declared range."""
+
 
 @dataclass(frozen=True)
 class PeakEvidenceParams:
