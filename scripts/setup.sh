@@ -17,8 +17,10 @@ if [[ ! -x "$VENV/bin/python" || "$(cat "$STAMPS/venv" 2>/dev/null)" != "$req_ha
   echo "$req_hash" > "$STAMPS/venv"
 fi
 
-# Rebuild when any file under src/ changed since the last build (or was added/removed).
-src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -not -name '_mc_kernel.so' \
+# Rebuild when any file under src/ changed since the last build (or was added/removed). The build itself
+# compiles the estimator's C kernels (its setup.py), in place beside their sources with --symlink-install:
+# that library is output, not input.
+src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -not -name '_mc_kernel*.so' \
   -printf '%P %T@ %s\n' | sort | sha256sum | cut -c1-16)"
 if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ]]; then
   echo "[setup] colcon build of src/ (about 20 s)" >&2
@@ -33,16 +35,3 @@ if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" !=
   echo "$src_hash" > "$STAMPS/build"
 fi
 
-# The estimator's kernels (C, loaded with ctypes: the MC-dropout passes and the out-of-distribution
-# terms), one library next to their modules; rebuilt when a source is newer than it or it is missing.
-kernel="$ROOT/src/ebrake_estimator/ebrake_estimator"
-if [[ ! -f "$kernel/_mc_kernel.so" || "$kernel/mc_kernel.c" -nt "$kernel/_mc_kernel.so" \
-      || "$kernel/ood_kernel.c" -nt "$kernel/_mc_kernel.so" ]]; then
-  echo "[setup] compiling the MC-dropout kernel" >&2
-  if ! "${CC:-cc}" -O3 -march=native -std=gnu11 -Wall -Wextra -Werror -fPIC -shared \
-      -o "$kernel/_mc_kernel.so" "$kernel/mc_kernel.c" "$kernel/ood_kernel.c" -lm 2>"$STAMPS/kernel.log"; then
-    echo "[setup] compiling the MC-dropout kernel failed (needs a C compiler); see $STAMPS/kernel.log" >&2
-    cat "$STAMPS/kernel.log" >&2
-    exit 1
-  fi
-fi

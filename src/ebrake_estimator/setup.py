@@ -1,13 +1,30 @@
 from glob import glob
 
-from setuptools import find_packages, setup
+from setuptools import Extension, find_packages, setup
 
 PACKAGE = "ebrake_estimator"
+
+# -O3 vectorizes the passes with the target's baseline SIMD (no -march: the library runs on any CPU of the
+# architecture). -ffp-contract=off keeps every a * b + c two roundings: compilers fuse it into an FMA
+# wherever the target has one (aarch64, x86 with -march on a recent CPU), which would make an estimate's
+# bits depend on the CPU.
+KERNEL_FLAGS = ["-O3", "-std=gnu11", "-ffp-contract=off", "-Wall", "-Wextra"]
+
 
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
+    # The MC-dropout and out-of-distribution kernels: a plain C library that ctypes loads (mc_kernel.py), built
+    # by setuptools as an Extension so that it lands in the package, in place for develop.
+    ext_modules=[
+        Extension(
+            PACKAGE + "._mc_kernel",
+            sources=[PACKAGE + "/mc_kernel.c", PACKAGE + "/ood_kernel.c"],
+            libraries=["m"],
+            extra_compile_args=KERNEL_FLAGS,
+        )
+    ],
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
@@ -15,7 +32,7 @@ setup(
         ("share/" + PACKAGE + "/models", sorted(glob("models/*"))),
     ],
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=False,
     maintainer="ebrake developers",
     maintainer_email="ebrake@example.org",
     description="Online optimal-slip estimator: (slip, friction) reconstruction, MC-dropout MLP, baseline.",

@@ -1,9 +1,11 @@
 /* Compiled MC-dropout passes of a window: the hot path of ebrake_estimator.mc_dropout.McDropoutPredictor.
  *
- * Built by scripts/setup.sh into _mc_kernel.so next to this file and called through ctypes from
- * mc_kernel.py, which documents the layouts. One call does a whole window: the deterministic first
- * layer in double, the raw draws of the mask generator (numpy's SFC64, step for step), S stochastic
- * passes in float and the moments.
+ * Built by the package's setup.py (with ood_kernel.c, into one library beside mc_kernel.py) and called
+ * through ctypes from mc_kernel.py, which documents the layouts. One call does a whole window: the
+ * deterministic first layer in double, the raw draws of the mask generator (numpy's SFC64, step for
+ * step), S stochastic passes in float and the moments. Compile it with -ffp-contract=off, as setup.py
+ * does: a product and sum fused into an FMA rounds once, not twice, so an estimate's bits would depend
+ * on whether the CPU has FMA.
  */
 #include <math.h>
 #include <stdint.h>

@@ -4,8 +4,12 @@ One C call does a whole window: the deterministic first layer in double, the
 raw draws of the mask generator, S stochastic passes in float and the two
 moments. It is C because the same work as about 15 numpy calls spent half its
 time in call overhead and passes over memory (measured in docs/estimator.md).
-``scripts/setup.sh`` compiles it with the machine's C compiler
-(``-O3 -march=native``) into ``_mc_kernel.so`` next to this file.
+The package's own build (``setup.py``, a setuptools Extension) compiles it,
+with ``ood_kernel.c``, into one shared library, :data:`LIBRARY`, with portable
+flags (``-O3 -ffp-contract=off``): ``colcon build`` installs it beside this
+file, ``colcon build --symlink-install`` (``setup.py develop``) compiles it in
+place, beside the sources. It is a plain C library that ctypes loads, not a
+Python extension module: nothing imports it.
 
 The mask generator is numpy's SFC64 re-implemented step for step, with its
 state in a (4,) uint64 array: seeded from ``np.random.SFC64(seed)``, it gives
@@ -30,12 +34,13 @@ Layouts (all C-contiguous):
 from __future__ import annotations
 
 import ctypes
+import sysconfig
 from pathlib import Path
 
 import numpy as np
 
-LIBRARY = Path(__file__).with_name("_mc_kernel.so")
-"""The compiled kernel, built by ``scripts/setup.sh``."""
+LIBRARY = Path(__file__).with_name("_mc_kernel" + sysconfig.get_config_var("EXT_SUFFIX"))
+"""The compiled kernels, where the package build puts them (the Extension's name with the interpreter's suffix)."""
 
 _P = ctypes.c_void_p
 _I = ctypes.c_int64
@@ -43,7 +48,7 @@ _I = ctypes.c_int64
 
 def _load() -> ctypes.CDLL:
     if not LIBRARY.is_file():
-        raise ImportError(f"MC-dropout kernel {LIBRARY} is not built: run scripts/setup.sh (it needs a C compiler)")
+        raise ImportError(f"MC-dropout kernel {LIBRARY} is not built: colcon build the package (needs a C compiler)")
     # PyDLL keeps the GIL for the 20 us of a call: nothing else in the node needs it meanwhile, and the call
     # then interleaves with the interpreter (signals, shutdown) exactly as a C extension call does.
     lib = ctypes.PyDLL(str(LIBRARY))

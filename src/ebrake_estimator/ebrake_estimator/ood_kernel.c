@@ -1,6 +1,6 @@
 /* Compiled terms of the out-of-distribution score: the hot path of ebrake_estimator.ood.OodModel.
  *
- * Linked into _mc_kernel.so beside mc_kernel.c by scripts/setup.sh and called through ctypes from
+ * Linked into one library with mc_kernel.c by the package's setup.py and called through ctypes from
  * ood.py, whose docstrings define each term. Per window of n interleaved (slip, friction) pairs:
  * terms[0] = envelope, terms[1] = Burckhardt misfit, terms[2] = family misfit. The same work in numpy
  * was about 15 calls on (n,), (F, n) and (L, n) arrays per window, most of its time call overhead.
