@@ -17,11 +17,11 @@ if [[ ! -x "$VENV/bin/python" || "$(cat "$STAMPS/venv" 2>/dev/null)" != "$req_ha
   echo "$req_hash" > "$STAMPS/venv"
 fi
 
-# Rebuild when any file under src/ changed since the last build (or was added/removed). The build itself
-# compiles the estimator's C kernels (its setup.py), in place beside their sources with --symlink-install:
-# that library is output, not input.
-src_hash="$(cd "$ROOT" && find src -type f -not -path '*/__pycache__/*' -not -name '_mc_kernel*.so' \
-  -printf '%P %T@ %s\n' | sort | sha256sum | cut -c1-16)"
+# Rebuild when any file under src/ changed since the last build (or was added/removed), or the estimator
+# kernels' opt-in flag did. The build itself compiles the estimator's C kernels (its setup.py), in place
+# beside their sources with --symlink-install: that library is output, not input.
+src_hash="$(cd "$ROOT" && { find src -type f -not -path '*/__pycache__/*' -not -name '_mc_kernel*.so' \
+  -printf '%P %T@ %s\n'; echo "EBRAKE_KERNEL_NATIVE=${EBRAKE_KERNEL_NATIVE:-}"; } | sort | sha256sum | cut -c1-16)"
 if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" != "$src_hash" ]]; then
   echo "[setup] colcon build of src/ (about 20 s)" >&2
   rm -f "$STAMPS/build"

@@ -1,14 +1,28 @@
+import os
 from glob import glob
 
 from setuptools import Extension, find_packages, setup
+from setuptools.command.build_ext import build_ext
 
 PACKAGE = "ebrake_estimator"
+NATIVE_ENV = "EBRAKE_KERNEL_NATIVE"
+"""Set to 1 at build time to compile the kernels for this machine's CPU (-march=native): not portable."""
 
-# -O3 vectorizes the passes with the target's baseline SIMD (no -march: the library runs on any CPU of the
-# architecture). -ffp-contract=off keeps every a * b + c two roundings: compilers fuse it into an FMA
-# wherever the target has one (aarch64, x86 with -march on a recent CPU), which would make an estimate's
-# bits depend on the CPU.
+# -O3 vectorizes the passes with the target's baseline SIMD (no -march by default: the library runs on any
+# CPU of the architecture). -ffp-contract=off keeps every a * b + c two roundings: compilers fuse it into an
+# FMA wherever the target has one (aarch64, -march=native here), which would make an estimate's bits depend
+# on the CPU and on the opt-in below.
 KERNEL_FLAGS = ["-O3", "-std=gnu11", "-ffp-contract=off", "-Wall", "-Wextra"]
+if os.environ.get(NATIVE_ENV) == "1":
+    KERNEL_FLAGS.append("-march=native")
+
+
+class BuildKernel(build_ext):
+    """build_ext that always recompiles: the flags follow the environment, which its timestamp check ignores."""
+
+    def finalize_options(self) -> None:
+        super().finalize_options()
+        self.force = True
 
 
 setup(
@@ -25,6 +39,7 @@ setup(
             extra_compile_args=KERNEL_FLAGS,
         )
     ],
+    cmdclass={"build_ext": BuildKernel},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),

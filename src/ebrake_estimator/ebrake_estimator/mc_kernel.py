@@ -6,7 +6,8 @@ moments. It is C because the same work as about 15 numpy calls spent half its
 time in call overhead and passes over memory (measured in docs/estimator.md).
 The package's own build (``setup.py``, a setuptools Extension) compiles it,
 with ``ood_kernel.c``, into one shared library, :data:`LIBRARY`, with portable
-flags (``-O3 -ffp-contract=off``): ``colcon build`` installs it beside this
+flags (``-O3 -ffp-contract=off``; ``EBRAKE_KERNEL_NATIVE=1`` at build time
+adds ``-march=native``): ``colcon build`` installs it beside this
 file, ``colcon build --symlink-install`` (``setup.py develop``) compiles it in
 place, beside the sources. It is a plain C library that ctypes loads, not a
 Python extension module: nothing imports it.
