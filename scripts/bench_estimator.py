@@ -12,7 +12,8 @@ JSON.
 Uses the trained artifact (src/ebrake_estimator/models/slip_mlp.pt) when it
 exists, else random weights of the paper architecture (latency does not
 depend on the weight values, only a little on how many first-layer units are
-active, which is reported).
+active, which is reported). The kernel is the one ``mc_kernel.backend()``
+picks (reported): ``EBRAKE_KERNEL=numpy`` times the numpy path.
 
 Usage: python scripts/bench_estimator.py [--json out/bench_estimator.json] [--calls 10000] [--samples 500]
 """
@@ -263,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     speedup = naive_stats["p99_us"] / fast_stats["p99_us"]
     report = {
         "weights": weights,
+        "kernel": {"backend": mc_kernel.backend(), "library": str(mc_kernel.LIBRARY)},
         "samples": s,
         "mean_active_first_layer_units": active,
         "hidden": model.config.hidden,
@@ -302,6 +304,7 @@ def main(argv: list[str] | None = None) -> int:
     }
 
     print(f"weights: {weights}")
+    print(f"kernel: {mc_kernel.backend()} ({mc_kernel.LIBRARY})")
     print(f"S = {s}, hidden = {model.config.hidden}, mean active first-layer units = {active:.1f}")
     print(f"threads: torch {torch.get_num_threads()}, BLAS {blas}")
     print(f"load average before/after: {load_before[0]:.2f} / {load_after[0]:.2f} on {os.cpu_count()} cores")

@@ -32,6 +32,10 @@ if [[ ! -f "$ROOT/install/setup.bash" || "$(cat "$STAMPS/build" 2>/dev/null)" !=
     tail -40 "$STAMPS/build.log" >&2
     exit 1
   fi
+  if grep -q 'building extension "ebrake_estimator._mc_kernel" failed' "$STAMPS/build.log"; then
+    echo "[setup] the estimator's C kernels did not compile (no C compiler?): it runs its numpy path," \
+      "same results, slower; see $STAMPS/build.log" >&2
+  fi
   echo "$src_hash" > "$STAMPS/build"
 fi
 

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ebrake_estimator import mc_kernel
 from ebrake_estimator.calibration import SLIP_BAND_EDGES, Calibration
 from ebrake_estimator.dataset import DATASET_CONFIGS, build_split, curve_splits, curve_windows, physical_curve
 from ebrake_estimator.ensemble import EnsemblePredictor
@@ -81,7 +82,16 @@ def test_spread_term_is_the_member_disagreement_over_its_band_scale() -> None:
     np.testing.assert_allclose(ood.spread_score(means, np.array([0.05, 0.2])), [0.01 / 0.01, 0.002 / 0.002])
 
 
-# -- the compiled terms against the numpy formulas of the module docstring ---------------------------------
+# -- both paths' terms (compiled, numpy) against the numpy formulas of the module docstring -----------------
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def kernel_path(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> str:
+    """Runs a test on each implementation of the terms (``mc_kernel.KERNEL_ENV``, read when an OodModel is made)."""
+    if request.param == "compiled" and mc_kernel.compiled_library() is None:
+        pytest.skip("compiled kernels not built (no C compiler at build time)")
+    monkeypatch.setenv(mc_kernel.KERNEL_ENV, request.param)
+    return request.param
 
 
 def _reference_terms(ood: OodModel, windows: np.ndarray) -> np.ndarray:
@@ -105,23 +115,52 @@ def _reference_terms(ood: OodModel, windows: np.ndarray) -> np.ndarray:
     return np.stack([envelope_term, misfit, family], axis=1)
 
 
-@pytest.mark.parametrize("pairs", [15, 4])
-def test_compiled_terms_equal_the_numpy_formulas(pairs: int) -> None:
-    rng = np.random.default_rng(7)
+def _cube_like_model() -> OodModel:
     grid = np.linspace(0.0, 0.5, 26)
     library = tuple((1.0 + 0.2 * k, 20.0 + 5 * k, 0.3) for k in range(40))
-    ood = OodModel(grid, 0.3 * (1 - np.exp(-20 * grid)), 1.1 * (1 - np.exp(-30 * grid)), 0.03, 0.45, 0.05,
-                   fit_b2=tuple(np.geomspace(5.0, 300.0, 16)), fit_scale=0.004, library=library,
-                   library_scale=0.01)  # fmt: skip
+    return OodModel(grid, 0.3 * (1 - np.exp(-20 * grid)), 1.1 * (1 - np.exp(-30 * grid)), 0.03, 0.45, 0.05,
+                    fit_b2=tuple(np.geomspace(5.0, 300.0, 16)), fit_scale=0.004, library=library,
+                    library_scale=0.01)  # fmt: skip
+
+
+@pytest.mark.parametrize("pairs", [15, 4])
+def test_terms_equal_the_numpy_formulas(kernel_path: str, pairs: int) -> None:
+    rng = np.random.default_rng(7)
+    ood = _cube_like_model()
     slip = rng.uniform(-0.05, 0.7, (200, pairs))  # below and beyond the grid, beyond slip_high
     windows = np.empty((200, 2 * pairs))
     windows[:, 0::2], windows[:, 1::2] = slip, rng.uniform(-0.1, 1.3, (200, pairs))
-    windows[0, 0:6:2] = grid[3], grid[0], grid[-1]  # on knots, where the interpolation takes the knot's value
-    # Not bits: the C code may contract to FMA and its exp is libm's, numpy's its own.
+    windows[0, 0:6:2] = np.asarray(ood.slip_grid)[[3, 0, -1]]  # on knots, where the interpolation takes the knot
+    # Not bits: the C code's exp is libm's, numpy's its own on some CPUs, and the formulas sum pairwise.
     np.testing.assert_allclose(ood.terms(windows), _reference_terms(ood, windows), rtol=1e-9, atol=1e-12)
 
 
-def test_compiled_terms_refuse_non_finite_or_misshapen_windows() -> None:
+@pytest.mark.skipif(mc_kernel.compiled_library() is None, reason="compiled kernels not built")
+def test_numpy_terms_equal_the_compiled_ones_on_estimator_windows(monkeypatch: pytest.MonkeyPatch) -> None:
+    # Windows as the estimator sees them (15 pairs near a road's curve over a slip span of 0.005 to 0.2), in
+    # batches larger than numpy_terms' chunk, with a degenerate one (all pairs at one slip).
+    rng = np.random.default_rng(3)
+    roads = [Burckhardt(1.2801, 23.99, 0.52), Burckhardt(0.857, 33.822, 0.347), Burckhardt(0.1946, 94.129, 0.0646)]
+    windows = np.empty((300, 30))
+    for row in windows:
+        low = rng.uniform(0.0, 0.3)
+        slip = rng.uniform(low, low + rng.uniform(0.005, 0.2), 15)
+        row[0::2], row[1::2] = slip, roads[rng.integers(len(roads))].mu(slip) + rng.normal(0.0, 0.005, 15)
+    windows[7, 0::2] = 0.1
+    monkeypatch.setenv(mc_kernel.KERNEL_ENV, "compiled")
+    compiled = _cube_like_model().terms(windows)
+    monkeypatch.setenv(mc_kernel.KERNEL_ENV, "numpy")
+    numpy_path = _cube_like_model().terms(windows)
+    # Same operations in the same order; only numpy's exp may differ from libm's, by an ulp. The envelope
+    # takes no exp, the family misfit is a sum of squares (no cancellation): both hold to 1e-9.
+    np.testing.assert_allclose(numpy_path[:, [0, 2]], compiled[:, [0, 2]], rtol=1e-9, atol=1e-12)
+    # The Burckhardt misfit of a narrow window is yy - b1 fy - b3 gy, a difference of terms far larger than
+    # itself: moving 30 % of the exps of these windows by an ulp moved it by at most 1.1e-7 score units (20
+    # trials). 1e-5 of the flag threshold leaves about 100 times that.
+    np.testing.assert_allclose(numpy_path[:, 1], compiled[:, 1], rtol=1e-9, atol=1e-5)
+
+
+def test_terms_refuse_non_finite_or_misshapen_windows(kernel_path: str) -> None:
     ood = OodModel((0.0, 1.0), (0.0, 0.0), (2.0, 2.0), 0.03, 0.45, 0.05)
     with pytest.raises(ValueError, match="finite"):
         ood.terms(np.array([[0.1, np.nan, 0.2, 0.3]]))

@@ -11,7 +11,7 @@ NATIVE_ENV = "EBRAKE_KERNEL_NATIVE"
 # -O3 vectorizes the passes with the target's baseline SIMD (no -march by default: the library runs on any
 # CPU of the architecture). -ffp-contract=off keeps every a * b + c two roundings: compilers fuse it into an
 # FMA wherever the target has one (aarch64, -march=native here), which would make an estimate's bits depend
-# on the CPU and on the opt-in below.
+# on the CPU and on the opt-in below, and part them from the numpy path's (mc_kernel.NumpyKernel).
 KERNEL_FLAGS = ["-O3", "-std=gnu11", "-ffp-contract=off", "-Wall", "-Wextra"]
 if os.environ.get(NATIVE_ENV) == "1":
     KERNEL_FLAGS.append("-march=native")
@@ -30,13 +30,15 @@ setup(
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
     # The MC-dropout and out-of-distribution kernels: a plain C library that ctypes loads (mc_kernel.py), built
-    # by setuptools as an Extension so that it lands in the package, in place for develop.
+    # by setuptools as an Extension so that it lands in the package, in place for develop. Optional: without a
+    # C compiler the package still builds and the estimator runs its numpy path.
     ext_modules=[
         Extension(
             PACKAGE + "._mc_kernel",
             sources=[PACKAGE + "/mc_kernel.c", PACKAGE + "/ood_kernel.c"],
             libraries=["m"],
             extra_compile_args=KERNEL_FLAGS,
+            optional=True,
         )
     ],
     cmdclass={"build_ext": BuildKernel},

@@ -8,7 +8,8 @@ the normalization folded into W1). Writing the first stochastic layer as
 ReLU units (h1_j = 0) contribute nothing whatever their mask, so their rows
 and masks are dropped altogether. The S passes then run in float32 in blocks
 of passes, one call of a compiled C kernel per window (:mod:`ebrake_estimator.mc_kernel`),
-with preallocated buffers and no allocation.
+with preallocated buffers and no allocation; where the kernel is not built, the
+same operations in numpy (slower, the same bits).
 
 Dropout semantics are torch's inverted dropout: each unit is kept with
 probability 1 - p and scaled by 1 / (1 - p), masks independent across units,
@@ -31,11 +32,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ebrake_estimator import mc_kernel
 from ebrake_estimator.calibration import band_scale, checked_bands
 from ebrake_estimator.mlp_weights import MlpWeights, sorted_pairs
 
 if TYPE_CHECKING:
+    from ebrake_estimator.mc_kernel import Kernel, NumpyKernel
     from ebrake_estimator.model import SlipMLP
 
 _LEVELS = 1 << 16
@@ -140,7 +141,10 @@ def _dropout(p: float) -> tuple[np.uint16, float]:
 
 
 class McDropoutPredictor:
-    """MC-dropout mean and sigma of a SlipMLP, computed by a compiled kernel from a copy of its weights.
+    """MC-dropout mean and sigma of a SlipMLP, computed by the MC-dropout kernel from a copy of its weights.
+
+    The kernel is the compiled one, or its numpy equivalent as ``mc_kernel.backend()`` says when the
+    predictor is made.
 
     Parameters
     ----------
@@ -153,6 +157,9 @@ class McDropoutPredictor:
     """
 
     def __init__(self, model: MlpWeights | SlipMLP, config: McDropoutConfig = McDropoutConfig()) -> None:
+        # Imported here: the least-squares baseline imports this module for McEstimate and must not load the kernel.
+        from ebrake_estimator import mc_kernel
+
         self._config = config
         if not isinstance(model, MlpWeights):
             # Only a torch model needs torch: the runtime path hands over MlpWeights from a .npz artifact.
@@ -179,7 +186,7 @@ class McDropoutPredictor:
             self._weights[k, :rows, hidden] = b
         self._state = mc_kernel.seed_state(config.seed)
         self._out = np.empty((1, config.samples), dtype=np.float32)
-        self._kernel = mc_kernel.Kernel(
+        self._kernel: Kernel | NumpyKernel = mc_kernel.make_kernel(
             self._w1, self._b1, self._weights, self._thresholds, self._state, config.samples
         )
 
@@ -195,9 +202,11 @@ class McDropoutPredictor:
 
     def reseed(self, seed: int) -> None:
         """Restart the mask generator from ``seed`` (>= 0)."""
+        from ebrake_estimator.mc_kernel import seed_state
+
         if seed < 0:
             raise ValueError(f"seed must be >= 0, got {seed}")
-        self._state[:] = mc_kernel.seed_state(seed)
+        self._state[:] = seed_state(seed)
 
     def _sigma(self, mc_variance: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         c = self._config

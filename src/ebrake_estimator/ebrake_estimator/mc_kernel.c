@@ -1,11 +1,12 @@
 /* Compiled MC-dropout passes of a window: the hot path of ebrake_estimator.mc_dropout.McDropoutPredictor.
  *
  * Built by the package's setup.py (with ood_kernel.c, into one library beside mc_kernel.py) and called
- * through ctypes from mc_kernel.py, which documents the layouts. One call does a whole window: the
- * deterministic first layer in double, the raw draws of the mask generator (numpy's SFC64, step for
- * step), S stochastic passes in float and the moments. Compile it with -ffp-contract=off, as setup.py
- * does: a product and sum fused into an FMA rounds once, not twice, so an estimate's bits would depend
- * on whether the CPU has FMA.
+ * through ctypes from mc_kernel.py, which documents the layouts and holds the numpy equivalent. One call
+ * does a whole window: the deterministic first layer in double, the raw draws of the mask generator
+ * (numpy's SFC64, step for step), S stochastic passes in float and the moments. Compile it with
+ * -ffp-contract=off, as setup.py does: an FMA rounds a product and a sum once, not twice, so contracted
+ * code would give other bits on CPUs with FMA than without, and than the numpy path, which rounds as
+ * this code does (the signs of h1 even decide how many uniforms a window consumes).
  */
 #include <math.h>
 #include <stdint.h>

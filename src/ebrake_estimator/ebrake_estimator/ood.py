@@ -21,36 +21,43 @@ Three terms, each scaled so that 1 is the flag threshold, and the largest one is
   trained from different seeds agree where the data pinned them down and disagree elsewhere, an
   epistemic signal that a single network's MC dropout does not give.
 
-The first three terms are compiled (``ood_kernel.c``, in the MC-dropout kernel's library): in numpy
-they were about 15 calls per window, 70 % of the estimator's time per estimate.
+The first three terms are compiled (``ood_kernel.c``, in the MC-dropout kernel's library, see
+``mc_kernel``): in numpy they were about 15 calls per window, 70 % of the estimator's time per
+estimate. Where the library is not built (or ``EBRAKE_KERNEL=numpy``), the same formulas run in numpy
+(:func:`numpy_terms`), in the compiled code's order of operations.
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ebrake_estimator import mc_kernel
 from ebrake_estimator.calibration import band_scale, checked_bands
-from ebrake_estimator.mc_kernel import LIBRARY
+
+MAX_PAIRS = 256
+"""Most pairs per window the terms take (the compiled median's scratch, ``MAX_PAIRS`` of ``ood_kernel.c``)."""
+
+_CHUNK = 64
+"""Windows per pass of :func:`numpy_terms`: bounds its (pairs, windows, curves) temporaries to a few MB."""
 
 
-def _load() -> ctypes.CDLL:
-    # The terms are compiled into the MC-dropout kernel's library (ood_kernel.c beside mc_kernel.c).
-    lib = ctypes.PyDLL(str(LIBRARY))
+@functools.cache
+def _compiled_terms(lib: ctypes.PyDLL) -> Callable[..., int]:
+    """``ebrake_ood_terms`` of the loaded kernel library, its signature set and its scratch size checked."""
     p, i, d = ctypes.c_void_p, ctypes.c_int64, ctypes.c_double
     lib.ebrake_ood_max_pairs.argtypes = []
     lib.ebrake_ood_max_pairs.restype = i
+    if lib.ebrake_ood_max_pairs() != MAX_PAIRS:
+        raise RuntimeError(f"{mc_kernel.LIBRARY} takes {lib.ebrake_ood_max_pairs()} pairs, not {MAX_PAIRS}: rebuild")
     lib.ebrake_ood_terms.argtypes = [p, i, i, p, p, p, i, d, d, d, p, i, d, p, i, d, p]
     lib.ebrake_ood_terms.restype = ctypes.c_int
-    return lib
-
-
-_LIB = _load()
-MAX_PAIRS = int(_LIB.ebrake_ood_max_pairs())
-"""Most pairs per window the compiled terms take (their median's scratch)."""
+    return lib.ebrake_ood_terms
 
 
 @dataclass(frozen=True)
@@ -131,6 +138,11 @@ class OodModel:
         arrays = (np.asarray(grid), np.asarray(low), np.asarray(high), np.asarray(fit_b2, dtype=np.float64),
                   np.ascontiguousarray(library, dtype=np.float64))  # fmt: skip
         object.__setattr__(self, "_arrays", arrays)
+        # Chosen once per model (mc_kernel.backend); a flag, not the C function, keeps the model copyable.
+        lib = mc_kernel.library()
+        if lib is not None:
+            _compiled_terms(lib)
+        object.__setattr__(self, "_compiled", lib is not None)
 
     def terms(self, windows: np.ndarray) -> np.ndarray:
         """Envelope, misfit and family-misfit terms of raw interleaved windows (B, 2 n), dimensionless (B, 3).
@@ -145,9 +157,11 @@ class OodModel:
             raise ValueError(f"windows must be (B, 2 n) with 1 <= n <= {MAX_PAIRS}, got shape {x.shape}")
         if not np.isfinite(x).all():
             raise ValueError("windows must be finite, got a NaN or infinite value")
+        if not self._compiled:  # type: ignore[attr-defined]
+            return numpy_terms(self, x)
         out = np.empty((x.shape[0], 3))
         grid, low, high, fit_b2, library = self._arrays  # type: ignore[attr-defined]
-        _LIB.ebrake_ood_terms(
+        _compiled_terms(mc_kernel.compiled_library())(
             x.ctypes.data, x.shape[0], x.shape[1] // 2,
             grid.ctypes.data, low.ctypes.data, high.ctypes.data, grid.size,
             self.mu_tolerance, self.slip_high, self.slip_tolerance,
@@ -180,6 +194,44 @@ class OodModel:
     def score(self, windows: np.ndarray, member_means: np.ndarray, window_slip: np.ndarray) -> np.ndarray:
         """Out-of-distribution score (B,): the largest of the terms; >= 1 means flagged."""
         return np.maximum(self.terms(windows).max(axis=1), self.spread_score(member_means, window_slip))
+
+
+def numpy_terms(model: OodModel, windows: np.ndarray) -> np.ndarray:
+    """:meth:`OodModel.terms` in numpy, the formulas of the module docstring, for finite (B, 2 n) float64 windows.
+
+    The operations of ``ood_kernel.c`` in its order (sums over the pairs one after another, the degenerate
+    misfit fit, determinant below 1e-300, as b1 = b3 = 0), so the two differ only where numpy's ``exp``
+    is not libm's (its AVX-512 routine), by what the misfit's cancellation makes of an ulp.
+    """
+    grid, low, high, fit_b2, library = model._arrays  # type: ignore[attr-defined]
+    out = np.zeros((windows.shape[0], 3))
+    for lo in range(0, windows.shape[0], _CHUNK):
+        rows = slice(lo, lo + _CHUNK)
+        slip, mu = windows[rows, 0::2], windows[rows, 1::2]
+        pairs = slip.shape[1]
+        inside = np.clip(slip, grid[0], grid[-1])
+        mu_excess = np.maximum(np.maximum(np.interp(inside, grid, low) - mu, mu - np.interp(inside, grid, high)), 0.0)
+        slip_excess = np.maximum(slip - model.slip_high, 0.0) / model.slip_tolerance
+        out[rows, 0] = np.median(np.maximum(mu_excess / model.mu_tolerance, slip_excess), axis=1)
+        lam, y = slip.T[:, :, None], mu.T[:, :, None]  # (pairs, windows, 1)
+        if fit_b2.size:
+            f, g = 1.0 - np.exp(-fit_b2 * lam), -lam
+            ff, fg, gg, fy, gy, yy = (_sum_pairs(a) for a in (f * f, f * g, g * g, f * y, g * y, y * y))
+            det = ff * gg - fg * fg
+            det = np.where(np.abs(det) > 1e-300, det, np.inf)
+            b1, b3 = (gg * fy - fg * gy) / det, (ff * gy - fg * fy) / det
+            best = np.maximum(yy - b1 * fy - b3 * gy, 0.0).min(axis=1)
+            out[rows, 1] = np.sqrt(best / pairs) / model.fit_scale
+        if library.size:
+            b1, b2, b3 = library.T
+            r = y - (b1 * (1.0 - np.exp(-b2 * lam)) - b3 * lam)
+            out[rows, 2] = np.sqrt((_sum_pairs(r * r) / pairs).min(axis=1)) / model.library_scale
+    return out
+
+
+def _sum_pairs(terms: np.ndarray) -> np.ndarray:
+    """Sum over the leading (pairs) axis one pair after another, as C's loops add (accumulate is sequential)."""
+    return np.add.accumulate(terms, axis=0)[-1]
 
 
 def envelope(

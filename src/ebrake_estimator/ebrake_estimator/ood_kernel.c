@@ -1,7 +1,8 @@
 /* Compiled terms of the out-of-distribution score: the hot path of ebrake_estimator.ood.OodModel.
  *
  * Linked into one library with mc_kernel.c by the package's setup.py and called through ctypes from
- * ood.py, whose docstrings define each term. Per window of n interleaved (slip, friction) pairs:
+ * ood.py, whose docstrings define each term and whose numpy_terms does the same operations in the same
+ * order (the path without a C compiler). Per window of n interleaved (slip, friction) pairs:
  * terms[0] = envelope, terms[1] = Burckhardt misfit, terms[2] = family misfit. The same work in numpy
  * was about 15 calls on (n,), (F, n) and (L, n) arrays per window, most of its time call overhead.
  */
