@@ -9,9 +9,10 @@ by :meth:`InputGuard.diagnostics`, where a test or an operator reads them.
 
 Also here, because the estimator and the controller check the same measurement topics:
 
-- :class:`StepClock`: a message of plant step k must carry the stamp the simulator gives step k,
-  ``round(k * 1e9 / rate_hz)`` ns. A stamp that is stale, in the future or jumps back no longer
-  matches its step, and an absurd step no longer matches its stamp.
+- :class:`StepClock` and :func:`step_problem`, from :mod:`ebrake_common.plant_step` (pure): a
+  message of plant step k must carry the stamp the simulator gives step k, ``round(k * 1e9 /
+  rate_hz)`` ns, so a stamp that is stale, in the future or jumps back no longer matches its
+  step and an absurd step no longer matches its stamp; and a topic's steps come once, in order.
 - :class:`MeasurementLimits`: the plausible range of each measured quantity (node parameters).
 - :func:`guard_parameters`: runtime parameter updates with a wrong type, outside the declared
   range or of a parameter read only at startup are rejected, logged and counted the same way.
@@ -33,10 +34,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from ebrake_common.log_throttle import LogThrottle
+from ebrake_common.plant_step import StepClock as StepClock
+from ebrake_common.plant_step import step_problem as step_problem
 from ebrake_common.ros.startup_parameters import declare_checked
 
-STAMP_SLACK_NS = 1000
-"""Tolerance of the stamp of step k around round(k * 1e9 / rate_hz), ns (the simulator's stamps are exact)."""
 DIAGNOSTICS_TOPIC = "/diagnostics"
 MAX_FRAME_ID_CHARS = 256
 """Longest ``header.frame_id`` a measurement may carry (the simulator sends none); longer is rejected unread."""
@@ -129,51 +130,6 @@ def _show(value: object) -> str:
     return repr(value) if isinstance(value, str) else str(value)
 
 
-class StepClock:
-    """Stamp of plant step k as the simulator sets it; checks that a message's step and stamp agree.
-
-    Parameters
-    ----------
-    rate_hz : float
-        Plant step rate, Hz (the simulator's ``rate_hz``), finite, > 0.
-    """
-
-    def __init__(self, rate_hz: float) -> None:
-        if not (math.isfinite(rate_hz) and rate_hz > 0.0):
-            raise ValueError(f"parameter rate_hz must be a finite number > 0 Hz, got {rate_hz!r}")
-        self.rate_hz = float(rate_hz)
-        self._step_ns = 1e9 / self.rate_hz
-        self._dt = 1.0 / self.rate_hz
-
-    def stamp_ns(self, step: int) -> int:
-        """Stamp of step ``step``, ns (the simulator's ``round(k * 1e9 / rate_hz)``)."""
-        return round(step * self._step_ns)
-
-    def time(self, step: int) -> float:
-        """Sim time of step ``step``, s: the plant's own ``k * dt``, to the bit (a stamp's seconds may differ).
-
-        The nodes take a measurement's time from here, not from its stamp, so that the graph computes with the
-        numbers the in-process loop computes with.
-        """
-        return step * self._dt
-
-    def snap(self, sec: int, nanosec: int) -> float:
-        """A stamp as sim time, s: :meth:`time` of the step it is the stamp of, else its own seconds."""
-        step = round((sec * 1_000_000_000 + nanosec) / self._step_ns)
-        return self.time(step) if self.stamp_problem(step, sec, nanosec) is None else sec + 1e-9 * nanosec
-
-    def stamp_problem(self, step: int, sec: int, nanosec: int) -> str | None:
-        """Why a stamp (sec, nanosec) cannot belong to plant step ``step``, or None if it does."""
-        got = sec * 1_000_000_000 + nanosec
-        expected = round(step * self._step_ns)
-        if abs(got - expected) <= STAMP_SLACK_NS:
-            return None
-        late = (expected - got) * 1e-9
-        if late > 0.0:
-            return f"{late:.6g} s behind step {step} (t = {expected * 1e-9:.6g} s at {self.rate_hz:g} Hz): stale"
-        return f"{-late:.6g} s ahead of step {step} (t = {expected * 1e-9:.6g} s at {self.rate_hz:g} Hz): in the future"
-
-
 def stamp_seconds(stamp) -> float:
     """A ``builtin_interfaces/Time`` as float seconds."""
     return stamp.sec + 1e-9 * stamp.nanosec
@@ -186,20 +142,6 @@ def frame_id_problem(guard: InputGuard, topic: str, msg) -> bool:
         return False
     guard.reject(topic, "header.frame_id", f"<{size} characters>", f"longer than {MAX_FRAME_ID_CHARS}", msg.step)
     return True
-
-
-def step_problem(step: int, last: int, answered: int = -1) -> str | None:
-    """Why a message of ``step`` is out of sequence after ``last`` (newest accepted on its topic), or None.
-
-    ``answered``: the newest step already answered (controller), whose inputs come too late.
-    """
-    if step == last:
-        return f"duplicate of step {last}"
-    if step < last:
-        return f"out of order: step {last} already received"
-    if step <= answered:
-        return f"late: step {answered} already answered"
-    return None
 
 
 @dataclass(frozen=True)
