@@ -22,8 +22,9 @@ from std_msgs.msg import Header
 from ebrake_common.actuator import load_actuator
 from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.controller import Controller
-from ebrake_controller.controller_node import ESTIMATE_QOS, TRUTH_AHEAD_STEPS, ControllerNode
+from ebrake_controller.controller_node import ESTIMATE_QOS, ControllerNode
 from ebrake_controller.parameters import load_controller_config
+from ebrake_controller.truth_buffer import TRUTH_AHEAD_STEPS
 from ebrake_msgs.msg import BrakeCommand, FrictionEstimate, GroundSpeed, GroundTruth, SimStatus, WheelStates
 from ebrake_sim.landing import LandingConfig, Measurement, Plant, simulate_landing
 from ebrake_sim.laws import SlipPI
