@@ -24,11 +24,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_common.aircraft import load_aircraft
+from ebrake_common.plant_step import StepClock, step_problem
 from ebrake_common.ros.clock_guard import guard_time_source
 from ebrake_common.ros.input_guard import (
     DIAGNOSTICS_TOPIC,
     InputGuard,
-    StepClock,
     checked_speed,
     checked_wheels,
     declare_limits,
@@ -36,7 +36,6 @@ from ebrake_common.ros.input_guard import (
     guard_parameters,
     rate_descriptor,
     stamp_seconds,
-    step_problem,
 )
 from ebrake_common.ros.shutdown import STARTUP_ERRORS, run_node
 from ebrake_common.ros.startup_parameters import declare_checked

@@ -19,7 +19,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
 from ebrake_common.log_throttle import LogThrottle
-from ebrake_common.ros.input_guard import DIAGNOSTICS_TOPIC, InputGuard, StepClock, guard_parameters
+from ebrake_common.plant_step import StepClock
+from ebrake_common.ros.input_guard import DIAGNOSTICS_TOPIC, InputGuard, guard_parameters
 from ebrake_common.ros.shutdown import run_node
 from ebrake_common.ros.startup_parameters import declare_checked
 from ebrake_common.ros.wait_set import SubscriptionWaiter
