@@ -9,6 +9,25 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ebrake_sim.friction_law import ScalarSource
+
+SCALAR_SOURCE = ScalarSource(
+    mu="""\
+if {lam} >= 0.0:
+    {aux} = exp({nb2} * {lam})
+    {mu} = {b1} * (1.0 - {aux}) - {b3} * {lam}
+else:
+    {aux} = exp(-({nb2} * {lam}))
+    {mu} = {b1} * ({aux} - 1.0) - {b3} * {lam}""",
+    abs_slope="""\
+{slope} = {b12} * {aux} - {b3}
+if {slope} < 0.0:
+    {slope} = -{slope}""",
+    coefficients=("b1", "nb2", "b3", "b12"),
+)
+"""The scalar Burckhardt law, odd in lambda: mu = b1 (1 - exp(-b2 lambda)) - b3 lambda for lambda >= 0, and
+|d mu / d lambda| = |b1 b2 exp(-b2 |lambda|) - b3| from the exponential kept in ``aux`` (nb2 = -b2, b12 = b1 b2)."""
+
 
 @dataclass(frozen=True)
 class Burckhardt:
@@ -93,21 +112,13 @@ class Burckhardt:
         """Friction mu* at the peak, dimensionless."""
         return float(self.mu(self.optimal_slip))
 
+    def scalar_source(self) -> tuple[ScalarSource, tuple[float, float, float, float]]:
+        """:data:`SCALAR_SOURCE` and its coefficients (b1, -b2, b3, b1 b2), for code that writes it inline."""
+        return SCALAR_SOURCE, (self.b1, -self.b2, self.b3, self.b1 * self.b2)
+
     def scalar_functions(self) -> tuple[Callable[[float], float], Callable[[float], float]]:
-        """(mu, |d mu / d lambda|) of one float, mu odd in lambda (see ``FrictionLaw``)."""
-        b1, nb2, b3, b12 = self.b1, -self.b2, self.b3, self.b1 * self.b2
-        exp = math.exp
-
-        def mu(lam: float) -> float:
-            if lam >= 0.0:
-                return b1 * (1.0 - exp(nb2 * lam)) - b3 * lam
-            return b1 * (exp(-(nb2 * lam)) - 1.0) - b3 * lam
-
-        def abs_slope(lam: float) -> float:
-            slope = b12 * exp(nb2 * (lam if lam >= 0.0 else -lam)) - b3
-            return slope if slope >= 0.0 else -slope
-
-        return mu, abs_slope
+        """(mu, |d mu / d lambda|) of one float, mu odd in lambda (see ``FrictionLaw``): :data:`SCALAR_SOURCE`."""
+        return SCALAR_SOURCE.functions(self.scalar_source()[1])
 
 
 ROADS: dict[str, Burckhardt] = {
