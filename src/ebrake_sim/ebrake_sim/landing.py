@@ -23,17 +23,14 @@ import numpy as np
 from ebrake_common.aircraft import AircraftParams
 from ebrake_common.measurement import Measurement
 from ebrake_sim.plant import (
-    LOG_COLUMNS,
-    MEASURED_COLUMNS,
     REASON_DIVERGED,
     REASON_MAX_TIME,
     REASON_STOPPED,
-    TRUTH_COLUMNS,
     LandingConfig,
     LandingSim,
     Plant,
-    Truth,
 )
+from ebrake_sim.plant_truth import LOG_COLUMNS, MEASURED_COLUMNS, TRUTH_COLUMNS, Truth
 from ebrake_sim.runway import Scenario
 
 __all__ = [

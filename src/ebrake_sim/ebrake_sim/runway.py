@@ -30,10 +30,10 @@ from pathlib import Path
 from typing import Any
 
 from ebrake_common.friction import ROADS, TABLE_ROADS, Burckhardt
+from ebrake_common.friction_law import FrictionLaw
 from ebrake_common.paths import data_dir
 from ebrake_common.yamlio import read_yaml
 from ebrake_sim.actuator_presets import check_preset_name
-from ebrake_sim.friction_law import FrictionLaw
 from ebrake_sim.kiencke import KIENCKE_ROADS, Kiencke
 from ebrake_sim.magic_formula import MAGIC_FORMULA_ROADS, Pacejka
 

@@ -10,7 +10,8 @@ from rosgraph_msgs.msg import Clock
 
 from ebrake_common.measurement import Measurement
 from ebrake_msgs.msg import GroundSpeed, GroundTruth, SimStatus, WheelStates
-from ebrake_sim.plant import Plant, Truth
+from ebrake_sim.plant import Plant
+from ebrake_sim.plant_truth import Truth
 
 
 def stamp(msg_stamp: Time, nanoseconds: int) -> None:
