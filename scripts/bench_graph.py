@@ -67,7 +67,8 @@ class CpuProbe:
 
 
 def _graph(scenario: str, record: bool, probe: CpuProbe | None) -> dict:
-    from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
+    from ebrake_bringup.graph_run import GraphRunConfig
+    from ebrake_bringup.orchestrator import run_graph
 
     with tempfile.TemporaryDirectory(prefix="bench_graph_") as out:
         hooks = (probe,) if probe is not None else ()

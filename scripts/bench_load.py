@@ -44,7 +44,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
+from ebrake_bringup.graph_run import GraphRunConfig
+from ebrake_bringup.orchestrator import run_graph
 from ebrake_bringup.processes import NodeProcess
 
 NODES = ("sim", "estimator", "controller", "load_probe")

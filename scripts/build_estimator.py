@@ -34,7 +34,8 @@ from ebrake_estimator.calibration import (
     conformal_rescale,
     fit_max_likelihood,
 )
-from ebrake_estimator.dataset import DatasetConfig, build_split, curve_splits, curve_with_optimal_slip
+from ebrake_estimator.curve_family import curve_with_optimal_slip
+from ebrake_estimator.dataset import DatasetConfig, build_split, curve_splits
 from ebrake_estimator.ensemble import EnsemblePredictor
 from ebrake_estimator.estimator_artifact import (
     DEFAULT_ESTIMATOR,

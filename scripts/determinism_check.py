@@ -43,7 +43,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("need --runs >= 1, 0 <= --loaded <= --runs, --busy >= 1, --seed >= 0")
 
     from ebrake_bringup.closed_loop import run_closed_loop
-    from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
+    from ebrake_bringup.graph_run import GraphRunConfig, NodeFailedError
+    from ebrake_bringup.orchestrator import run_graph
     from ebrake_common.aircraft import load_aircraft
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor

@@ -24,7 +24,8 @@ import sys
 import numpy as np
 
 from ebrake_common.friction import Burckhardt
-from ebrake_estimator.dataset import DATASET_CONFIGS, WindowSet, curve_with_optimal_slip, road_windows
+from ebrake_estimator.curve_family import curve_with_optimal_slip
+from ebrake_estimator.dataset import DATASET_CONFIGS, WindowSet, road_windows
 
 SLIP_BINS = ((0.0, 0.01), (0.01, 0.02), (0.02, 0.04), (0.04, 0.08), (0.08, 1.01))
 """Window-slip bins of the printout, the evaluation's bins below 0.08."""

@@ -39,14 +39,8 @@ import numpy as np  # noqa: E402
 from ebrake_common.friction import Burckhardt  # noqa: E402
 from ebrake_estimator.api import Estimator, load_estimator  # noqa: E402
 from ebrake_estimator.artifact_error import ArtifactError  # noqa: E402
-from ebrake_estimator.dataset import (  # noqa: E402
-    CubeConfig,
-    DatasetConfig,
-    WindowSet,
-    build_split,
-    curve_splits,
-    curve_windows,
-)
+from ebrake_estimator.curve_family import CubeConfig  # noqa: E402
+from ebrake_estimator.dataset import DatasetConfig, WindowSet, build_split, curve_splits, curve_windows  # noqa: E402
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR, PAPER_ESTIMATOR  # noqa: E402
 from ebrake_estimator.metrics import RELIABILITY_LEVELS, coverage, gaussian_nll, reliability  # noqa: E402
 

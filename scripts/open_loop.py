@@ -46,7 +46,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from ebrake_bringup.bag import BagData, acknowledged_counts, read_bag
 from ebrake_bringup.domain import apply_to_current_process, reserve_domain_id
 from ebrake_bringup.graph import wait_for_publishers, wait_for_subscribers
-from ebrake_bringup.orchestrator import NodeFailedError, graph_recorder
+from ebrake_bringup.graph_run import NodeFailedError
+from ebrake_bringup.orchestrator import graph_recorder
 from ebrake_bringup.processes import NodeGroup, wait_until
 from ebrake_common.aircraft import AircraftParams, load_aircraft
 from ebrake_common.friction import Burckhardt

@@ -81,7 +81,8 @@ def figures(bag: Path) -> dict:
 
 def run_attack(kind: str, out: Path, max_time: float, timeout: float) -> dict:
     from ebrake_bringup.attacker import AttackerHook
-    from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
+    from ebrake_bringup.graph_run import GraphRunConfig
+    from ebrake_bringup.orchestrator import run_graph
 
     rss = PeakRss()
     hooks: tuple = (rss,)

@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from ebrake_bringup.faults import MEASUREMENT_INPUT_WAIT, SCENARIOS, ScenarioResult
-from ebrake_bringup.orchestrator import NodeFailedError
+from ebrake_bringup.graph_run import NodeFailedError
 
 
 def _bounds(figures: dict) -> str:

@@ -3,7 +3,8 @@
 import numpy as np
 from estimator_bound import posterior_mean
 
-from ebrake_estimator.dataset import WindowSet, curve_with_optimal_slip
+from ebrake_estimator.curve_family import curve_with_optimal_slip
+from ebrake_estimator.dataset import WindowSet
 
 PAIRS = 15
 

@@ -9,16 +9,8 @@ import pytest
 
 from ebrake_common import friction
 from ebrake_common.friction import Burckhardt
-from ebrake_estimator.dataset import (
-    DATASET_CONFIGS,
-    EXCLUDED_ROADS,
-    CubeConfig,
-    DatasetConfig,
-    build_split,
-    curve_splits,
-    physical_coordinates,
-    physical_curve,
-)
+from ebrake_estimator.curve_family import EXCLUDED_ROADS, CubeConfig, physical_coordinates, physical_curve
+from ebrake_estimator.dataset import DATASET_CONFIGS, DatasetConfig, build_split, curve_splits
 
 CUBE = DATASET_CONFIGS["cube"]
 SMALL = replace(CUBE, n_train=300, n_val=50, n_test=50, windows_per_curve=20)

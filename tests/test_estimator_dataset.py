@@ -8,16 +8,9 @@ import numpy as np
 import pytest
 
 from ebrake_common.friction import ROADS, Burckhardt
-from ebrake_estimator import dataset
-from ebrake_estimator.dataset import (
-    DATASET_CONFIGS,
-    PATH_KNOTS,
-    DatasetConfig,
-    build_split,
-    curve_splits,
-    path_curve,
-    road_windows,
-)
+from ebrake_estimator import curve_family, dataset
+from ebrake_estimator.curve_family import PATH_KNOTS, path_curve
+from ebrake_estimator.dataset import DATASET_CONFIGS, DatasetConfig, build_split, curve_splits, road_windows
 
 SMALL = DatasetConfig(name="small", n_train=4, n_val=1, n_test=1, points=200, seed=3)
 
@@ -197,18 +190,18 @@ def test_settings_hash_ignores_the_last_bits_of_derived_values(monkeypatch: pyte
     # Another CPU's exp/log may round the path knots differently; provenance must not change with that.
     before = SMALL.settings_hash()
     nudged = tuple(
-        Burckhardt(*(float(np.nextafter(v, np.inf)) for v in (k.b1, k.b2, k.b3))) for k in dataset.PATH_KNOTS
+        Burckhardt(*(float(np.nextafter(v, np.inf)) for v in (k.b1, k.b2, k.b3))) for k in curve_family.PATH_KNOTS
     )
     monkeypatch.setattr(dataset, "PATH_KNOTS", nudged)
     assert SMALL.settings_hash() == before
     # The recipe the knots are computed from does enter the hash.
-    monkeypatch.setitem(dataset.PATH_RECIPE, "past_dry", 0.9)
+    monkeypatch.setitem(curve_family.PATH_RECIPE, "past_dry", 0.9)
     assert SMALL.settings_hash() != before
 
 
 def test_path_knots_pass_through_the_reference_roads_to_rounding() -> None:
     # exp(log(b)) returns b to a few ulp on any libm, so a tolerance of 1e-12 holds on every CPU.
-    for knot, name in zip(dataset.PATH_KNOTS[1:4], ("snow", "wet", "dry"), strict=True):
+    for knot, name in zip(curve_family.PATH_KNOTS[1:4], ("snow", "wet", "dry"), strict=True):
         road = ROADS[name]
         np.testing.assert_allclose([knot.b1, knot.b2, knot.b3], [road.b1, road.b2, road.b3], rtol=1e-12)
         assert knot.optimal_slip == pytest.approx(math.log(road.b1 * road.b2 / road.b3) / road.b2, rel=1e-12)

@@ -10,7 +10,8 @@ import pytest
 from ebrake_common.friction import Burckhardt
 from ebrake_estimator import mc_kernel
 from ebrake_estimator.calibration import SLIP_BAND_EDGES, Calibration
-from ebrake_estimator.dataset import DATASET_CONFIGS, build_split, curve_splits, curve_windows, physical_curve
+from ebrake_estimator.curve_family import physical_curve
+from ebrake_estimator.dataset import DATASET_CONFIGS, build_split, curve_splits, curve_windows
 from ebrake_estimator.ensemble import EnsemblePredictor
 from ebrake_estimator.model import MlpConfig, mlp_weights
 from ebrake_estimator.ood import OodModel, envelope, fit_spread_scales

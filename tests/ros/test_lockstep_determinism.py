@@ -16,8 +16,9 @@ import pytest
 
 from ebrake_bringup.bag_result import result_from_bag
 from ebrake_bringup.closed_loop import run_closed_loop
+from ebrake_bringup.graph_run import GraphRunConfig, NodeFailedError
 from ebrake_bringup.node_actions import Action, Actions
-from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
+from ebrake_bringup.orchestrator import run_graph
 from ebrake_common.aircraft import load_aircraft
 from ebrake_controller.parameters import load_controller_config
 from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor

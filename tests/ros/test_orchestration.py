@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from ebrake_bringup.bag import acknowledged_counts, read_bag
-from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
+from ebrake_bringup.graph_run import GraphRunConfig, NodeFailedError
+from ebrake_bringup.orchestrator import run_graph
 from ebrake_bringup.processes import wait_until
 from ebrake_bringup.signal_cycles import RUN_LANDING
 

@@ -35,7 +35,8 @@ from ebrake_bringup.bag_batch import BatchWriter
 from ebrake_bringup.msg_yaml import message_to_plain
 from ebrake_bringup.processes import NodeProcess, wait_until
 from ebrake_bringup.raw_waiter import RawSubscriptionWaiter
-from ebrake_bringup.recorder import Recorder, RecorderConfig, TopicSpec, recorder_process
+from ebrake_bringup.recorder import Recorder, recorder_process
+from ebrake_bringup.recorder_config import RecorderConfig, TopicSpec
 
 HERE = Path(__file__).resolve()
 SCRIPTS = HERE.parents[2] / "scripts"

@@ -9,7 +9,7 @@ order), value (a field set to NaN, inf, negative or absurd), stamp (shifted into
 future), stamp_back (the stamp of ``lag`` steps earlier: time jumps back), step (the step shifted).
 It counts what it did per fault into a JSON summary. It subscribes to the simulator's topics only
 once its own outputs and upstream links are matched, so the lockstep start gate still means
-"everyone hears". :class:`InjectorHook` (an ``ebrake_bringup.orchestrator.GraphHook``) starts it
+"everyone hears". :class:`InjectorHook` (an ``ebrake_bringup.graph_run.GraphHook``) starts it
 before the simulator; :func:`with_faults` wires it into a run's configuration.
 """
 

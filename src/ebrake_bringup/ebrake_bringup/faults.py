@@ -77,7 +77,7 @@ after ``lockstep_timeout``), as the nodes did by default before. Such a run depe
 
 def _config(out_dir: Path, bounded: bool = True, **kwargs):
     """The scenarios' graph run; ``bounded`` adds the bounded-wait lockstep parameters (the scenario's own win)."""
-    from ebrake_bringup.orchestrator import GraphRunConfig
+    from ebrake_bringup.graph_run import GraphRunConfig
 
     if bounded:
         kwargs["sim_params"] = {**BOUNDED_LOCKSTEP_SIM, **kwargs.get("sim_params", {})}
@@ -447,7 +447,8 @@ def scenario_node_failure(out_dir: Path, node: str = "controller") -> ScenarioRe
     """The orchestrator names a node that dies mid-roll (not a planned fault) and leaves no process behind."""
     import subprocess
 
-    from ebrake_bringup.orchestrator import NodeFailedError, run_graph
+    from ebrake_bringup.graph_run import NodeFailedError
+    from ebrake_bringup.orchestrator import run_graph
 
     started = time.monotonic()
 

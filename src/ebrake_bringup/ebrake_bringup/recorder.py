@@ -23,8 +23,6 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from contextlib import suppress
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,124 +36,14 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.typesys import TypesysError
 
-from ebrake_bringup.bag import STORAGES, make_typestore, types_from_msg_dir
-from ebrake_bringup.bag_batch import BatchWriter
+from ebrake_bringup.bag import make_typestore, types_from_msg_dir
 from ebrake_bringup.processes import NodeProcess
-from ebrake_bringup.raw_waiter import RawSubscriptionWaiter, Row
+from ebrake_bringup.raw_waiter import RawSubscriptionWaiter
+from ebrake_bringup.recorder_bag import BagStatus, RecorderBag
+from ebrake_bringup.recorder_config import RecorderConfig
 
 RECORD_SCRIPT = Path(__file__).resolve().with_name("commands") / "record.py"
 """The ``record`` command (``ros2 run ebrake_bringup record``, ``scripts/record.py``), run as a script."""
-
-
-# --------------------------------------------------------------------------------------------
-# Parameters
-
-
-@dataclass(frozen=True)
-class TopicSpec:
-    """A topic to record, optionally with its type.
-
-    Parameters
-    ----------
-    name : str
-        Absolute topic name.
-    msgtype : str or None
-        ``pkg/msg/Type``. With a type the recorder subscribes at start, before any publisher
-        exists (so nothing published after its subscription is missed); without one it
-        subscribes once the topic shows up on the graph.
-    """
-
-    name: str
-    msgtype: str | None = None
-
-    def __post_init__(self) -> None:
-        if not self.name.startswith("/") or len(self.name) < 2:
-            raise ValueError(f"TopicSpec.name must be an absolute topic name like /speed, got {self.name!r}")
-        if self.msgtype is not None and len(self.msgtype.split("/")) != 3:
-            raise ValueError(f"TopicSpec.msgtype must look like pkg/msg/Type, got {self.msgtype!r}")
-
-    @classmethod
-    def parse(cls, text: str) -> TopicSpec:
-        """``/name`` or ``/name:pkg/msg/Type``."""
-        name, _, msgtype = text.partition(":")
-        return cls(name, msgtype or None)
-
-
-@dataclass(frozen=True)
-class RecorderConfig:
-    """What and how to record.
-
-    Parameters
-    ----------
-    out : Path
-        Bag directory to create; must not exist.
-    topics : tuple of TopicSpec
-        Topics to record; empty records every topic that appears on the graph (hidden
-        topics excepted unless ``include_hidden``).
-    storage : str
-        ``"sqlite3"`` (crash robust, default) or ``"mcap"``.
-    commit_period : float
-        Wall seconds between commits (acknowledgements), s; > 0.
-    scan_period : float
-        Wall seconds between graph scans for topics that appeared, s; > 0.
-    take_period : float
-        Wall seconds the recorder sleeps after a take that found messages, s; >= 0 and below
-        ``commit_period``. One wake-up then takes a batch: without it every message arriving
-        wakes the recorder (about 6,000 times a second for the graph at 1 kHz), and each wake-up
-        competes for a core with the lockstep nodes. DDS holds what arrives meanwhile.
-    depth : int
-        History depth of each subscription, messages; >= 1. Deep, so that a burst waits in the
-        DDS reader instead of being overwritten while the recorder commits.
-    status_period : float
-        Minimum wall seconds between two ``acknowledged`` lines, s; >= 0.
-    include_hidden : bool
-        Also record hidden topics (a path element starting with ``_``) when recording all.
-    latched : tuple of str
-        Typed topics whose publishers are all transient-local: subscribed transient-local from
-        the start, so that what a publisher sent before its match with the recorder (discovery
-        is per pair and can trail the graph counts others wait on) still arrives from its
-        history. A volatile publisher would not match such a subscription.
-    node_name : str
-        Name of the recorder's node.
-    """
-
-    out: Path
-    topics: tuple[TopicSpec, ...] = ()
-    storage: str = "sqlite3"
-    commit_period: float = 0.1
-    scan_period: float = 0.5
-    take_period: float = 0.005
-    depth: int = 10000
-    status_period: float = 1.0
-    include_hidden: bool = False
-    latched: tuple[str, ...] = ()
-    node_name: str = "ebrake_recorder"
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "out", Path(self.out))
-        object.__setattr__(self, "topics", tuple(self.topics))
-        if self.storage not in STORAGES:
-            raise ValueError(f"RecorderConfig.storage must be one of {STORAGES}, got {self.storage!r}")
-        for name in ("commit_period", "scan_period"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"RecorderConfig.{name} must be > 0 s, got {getattr(self, name)!r}")
-        if not 0 <= self.take_period < self.commit_period:
-            raise ValueError(
-                f"RecorderConfig.take_period must be >= 0 s and below commit_period ({self.commit_period} s),"
-                f" got {self.take_period!r}"
-            )
-        if not self.status_period >= 0:
-            raise ValueError(f"RecorderConfig.status_period must be >= 0 s, got {self.status_period!r}")
-        if not isinstance(self.depth, int) or self.depth < 1:
-            raise ValueError(f"RecorderConfig.depth must be an int >= 1, got {self.depth!r}")
-        names = [t.name for t in self.topics]
-        if len(set(names)) != len(names):
-            raise ValueError(f"RecorderConfig.topics must not repeat a topic, got {names}")
-        object.__setattr__(self, "latched", tuple(self.latched))
-        typed = {t.name for t in self.topics if t.msgtype}
-        stray = [name for name in self.latched if name not in typed]
-        if stray:
-            raise ValueError(f"RecorderConfig.latched must name typed topics of RecorderConfig.topics, got {stray}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -216,116 +104,6 @@ def message_class(msgtype: str) -> type:
 
 
 # --------------------------------------------------------------------------------------------
-# The bag
-
-
-@dataclass
-class BagStatus:
-    """Counters of the bag, by topic.
-
-    Parameters
-    ----------
-    written : Counter
-        Messages handed to the storage.
-    acknowledged : dict of str to int
-        Messages counted by the ``metadata.yaml`` on disk (durable).
-    """
-
-    written: Counter[str] = field(default_factory=Counter)
-    acknowledged: dict[str, int] = field(default_factory=dict)
-
-
-class _Bag:
-    """The open bag and the messages taken since the last commit.
-
-    Everything happens in the recording thread, between two takes, so no queue or lock sits
-    between taking and writing: a commit (its fsync included) only delays the next take, while
-    DDS keeps what arrives in the subscriptions' histories (``RecorderConfig.depth``).
-    """
-
-    def __init__(self, config: RecorderConfig, say: Callable[[str], None]) -> None:
-        self.config = config
-        self.say = say
-        self.rows: list[Row] = []
-        """Taken, not yet written: (connection id, reception time in ns, CDR bytes)."""
-        self.status = BagStatus()
-        self.next_commit = 0.0
-        self.error: Exception | None = None
-        """Why writing failed, if it did."""
-        self._writer = BatchWriter(config.out, config.storage)
-        self._last_said, self._last_total = -1.0, 0
-
-    def open(self) -> None:
-        """Create the bag (raises RuntimeError if it cannot be written)."""
-        self._guarded(self._writer.open)
-        if self._writer.can_checkpoint:
-            # A metadata.yaml from the first moment on: the directory is a bag even if killed now.
-            self._guarded(self._writer.checkpoint)
-        self.next_commit = time.monotonic() + self.config.commit_period
-
-    def add_topic(self, name: str, msgtype: str, msgdef: str, rihs01: str, offered: list[Qos]) -> int:
-        """Add a connection; returns its id, the key of the topic's rows."""
-        connection = self._writer.add_connection(
-            name, msgtype, msgdef=msgdef, rihs01=rihs01, offered_qos_profiles=offered
-        )
-        return connection.id
-
-    def tick(self) -> None:
-        """Once per commit period: write the taken rows in one transaction and acknowledge them."""
-        now = time.monotonic()
-        if now < self.next_commit:
-            return
-        self.next_commit = now + self.config.commit_period
-        if self.rows:
-            self._guarded(self._write)
-            if self._writer.can_checkpoint:
-                self._guarded(self._writer.checkpoint)
-                self.status.acknowledged = self._writer.message_counts
-        self._report(force=False)
-
-    def close(self) -> None:
-        """Write the rest and close the bag (metadata.yaml); after a failure, abort the storage instead.
-
-        Raises
-        ------
-        RuntimeError
-            If writing failed, now or before.
-        """
-        if self.error is None:
-            with suppress(RuntimeError):  # kept in self.error
-                self._guarded(self._write)
-                self._guarded(self._writer.close)
-        if self.error is not None:
-            with suppress(Exception):
-                self._writer.abort()
-            raise RuntimeError(f"writing {self.config.out} failed") from self.error
-        self.status.acknowledged = self._writer.message_counts
-        self._report(force=True)
-
-    def _write(self) -> None:
-        rows, self.rows = self.rows, []
-        self._writer.write_rows(rows)
-        self.status.written = Counter(self._writer.message_counts)
-
-    def _guarded(self, call: Callable[[], None]) -> None:
-        try:
-            call()
-        except Exception as exc:  # disk full, read-only folder, ...: recording cannot go on
-            self.error = exc
-            raise RuntimeError(f"writing {self.config.out} failed") from exc
-
-    def _report(self, force: bool) -> None:
-        # Rate-limited, but a count that stopped growing is still printed once the period is over.
-        # MCAP acknowledges only at the end; until then it tells what it wrote (not yet durable).
-        durable = force or self.config.storage == "sqlite3"
-        total = sum((self.status.acknowledged if durable else self.status.written).values())
-        now = time.monotonic()
-        if force or (total != self._last_total and now - self._last_said >= self.config.status_period):
-            self._last_said, self._last_total = now, total
-            self.say(f"{'acknowledged' if durable else 'written'} {total} messages")
-
-
-# --------------------------------------------------------------------------------------------
 # The recorder
 
 
@@ -367,7 +145,7 @@ class Recorder:
         self._typestore = make_typestore()
         self._subscriptions: dict[str, Any] = {}
         self._skipped: set[str] = set()
-        self._bag = _Bag(config, say)
+        self._bag = RecorderBag(config, say)
         self._node: Node | None = None
         self._waiter: RawSubscriptionWaiter | None = None
         self._next_scan = 0.0

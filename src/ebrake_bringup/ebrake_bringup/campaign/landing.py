@@ -97,7 +97,8 @@ def _aircraft_file(resolved: Resolved, folder: Path) -> Path:
 def run_on_graph(landing: Landing, model: str, out_dir: Path, resolved: Resolved) -> tuple[ClosedLoopResult, int]:
     """The landing through the ROS graph (lockstep, recorded), rebuilt from its bag, and its missed steps."""
     from ebrake_bringup.bag_result import result_from_bag
-    from ebrake_bringup.orchestrator import GraphRunConfig, run_graph
+    from ebrake_bringup.graph_run import GraphRunConfig
+    from ebrake_bringup.orchestrator import run_graph
 
     out_dir.mkdir(parents=True, exist_ok=False)
     aircraft_file = str(_aircraft_file(resolved, out_dir))

@@ -27,7 +27,8 @@ from rclpy.utilities import remove_ros_args
 
 from ebrake_bringup.bag import STORAGES
 from ebrake_bringup.interrupts import STOP_SIGNALS
-from ebrake_bringup.recorder import Recorder, RecorderConfig, TopicSpec
+from ebrake_bringup.recorder import Recorder
+from ebrake_bringup.recorder_config import RecorderConfig, TopicSpec
 
 _DEFAULTS = RecorderConfig(out=Path("."))
 

@@ -156,7 +156,8 @@ def _run(args: argparse.Namespace) -> int:
         print(f"run_landing: --out: {exc}", file=sys.stderr)
         return 2
     # Imported once the arguments are known to be good: these load rclpy, torch and matplotlib (seconds).
-    from ebrake_bringup.orchestrator import GraphRunConfig, NodeFailedError, run_graph
+    from ebrake_bringup.graph_run import GraphRunConfig, NodeFailedError
+    from ebrake_bringup.orchestrator import run_graph
 
     config = GraphRunConfig(
         scenario=args.scenario,
