@@ -14,7 +14,7 @@ load) all along; ``max_time`` ends it.
 Reported (printed as a table and written as JSON):
 
 - the simulator's deadline misses (a step whose work ended after its period; the schedule then
-  skips ahead, so each late step counts once, see ``ebrake_sim.sim_node.SkipAheadSchedule``),
+  skips ahead, so each late step counts once, see ``ebrake_sim.skip_ahead.SkipAheadSchedule``),
   the schedule slip (sum of the overruns: how far sim time fell behind wall time) and the
   simulator's busy wall time per step (not sleeping), both from its final log line;
 - commands: steps with none, and steps whose command was sent more than one period after the

@@ -108,7 +108,7 @@ def _arrays(prefix: str, value: object, out: dict) -> None:
 
 def closed_loop_landings() -> Iterator[tuple[str, Callable[[], dict]]]:
     """(name, run) of every closed-loop landing of the set."""
-    from ebrake_controller.closed_loop import run_closed_loop
+    from ebrake_bringup.closed_loop import run_closed_loop
     from ebrake_controller.parameters import load_controller_config
     from ebrake_estimator.pipeline import EstimatorPipeline, load_predictor, make_predictor
 
