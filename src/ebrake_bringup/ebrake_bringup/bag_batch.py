@@ -1,11 +1,12 @@
 """Writing many serialized messages into a rosbag2 bag with one call, and cheap checkpoints (pure: no rclpy).
 
-``rosbags.rosbag2.Writer.write`` costs several microseconds of Python per message (a linear
-search of the connection list, one ``execute``); the recorder writes thousands per second, so
-it inserts each batch with one ``executemany`` and updates the writer's counters once.
+``rosbags.rosbag2.Writer.write`` does a linear search of the connection list and one ``execute``
+per message; the recorder writes thousands per second, so it inserts each batch with one
+``executemany`` and updates the writer's counters once (docs/recording.md, "Throughput").
 
 A checkpoint makes rosbags render the bag's metadata twice with ruamel.yaml (``metadata.yaml``
-and the metadata row), about 13 ms of CPU, ten times a second while recording. Between two
+and the metadata row), ten times a second while recording, a CPU cost the lockstep nodes would
+share (docs/recording.md, "Throughput"). Between two
 added connections those texts differ only in their numbers, so :class:`BatchWriter` has
 rosbags render them once with placeholder numbers and fills the real ones in.
 """

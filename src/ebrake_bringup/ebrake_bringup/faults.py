@@ -138,9 +138,9 @@ MEASUREMENT_MAX_TIME = 1.3
 MEASUREMENT_INPUT_WAIT, MEASUREMENT_LOCKSTEP_TIMEOUT = 1.0, 2.0
 """Controller input_wait and simulator lockstep_timeout of this scenario, wall s (BOUNDED_LOCKSTEP: 0.25 and 0.5). Its
 benign window is compared with the fault-free in-process loop to the last bit, which holds only while the
-controller waits for every estimate: once an estimator tick took more than 0.25 s on a loaded 2-core CI machine,
-the controller went on without it (as designed) and the graph left the reference. Each loss fault then costs one
-wait of 1 s wall instead of 0.25 s; no wall time is asserted."""
+controller waits for every estimate, and an estimator tick on a loaded machine can outlast 0.25 s (docs/faults.md,
+"How the nodes degrade"). Each loss fault then costs one wait of 1 s wall instead of 0.25 s; no wall time is
+asserted."""
 
 
 def scenario_measurements(out_dir: Path) -> ScenarioResult:
@@ -349,9 +349,9 @@ def scenario_estimates(out_dir: Path) -> ScenarioResult:
 
 
 RESTART_MAX_TIME = 10.0
-"""Sim-time bound of the restart roll, s: long enough that the restarted process (1-4 s of wall time to import
-torch and load the model, more on a loaded machine, while the roll goes on in fallback at RTF 1-2) is up before
-the roll ends (a Dry roll in fallback stops by itself after about 6 s)."""
+"""Sim-time bound of the restart roll, s: long enough that the restarted process (seconds of wall time to import
+torch and load the model, more on a loaded machine, while the roll goes on in fallback) is up before the roll
+ends (a Dry roll in fallback stops by itself after about 6 s)."""
 KILL_AT, RESTART_AT = 0.3, 0.4
 
 

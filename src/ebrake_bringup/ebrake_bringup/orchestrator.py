@@ -50,7 +50,7 @@ GRAPH_TOPICS = (
 """What a graph run records, typed so the recorder subscribes before any publisher exists."""
 LATCHED_TOPICS = ("/friction_estimate",)
 """Recorded transient-local: estimates are latched (depth 1000), so those sent before the estimator's writer
-matched the recorder's reader still reach the bag (a run that started at once lost its first 13 ticks)."""
+matched the recorder's reader still reach the bag (discovery is per pair; docs/recording.md, ``--latched``)."""
 
 
 def graph_recorder(bag: Path, env: dict[str, str], log_dir: Path) -> NodeProcess:

@@ -1,8 +1,8 @@
 """Wait on many raw subscriptions with one rcl wait set and take their messages in bulk, without an executor.
 
-The recorder's hot path. An rclpy executor turn costs about 0.1 ms of CPU per message in
-Python (it rebuilds its wait set over every entity of the node and dispatches one callback per
-turn), which at the graph's ~6,000 messages/s took most of a core. Here one wait covers every
+The recorder's hot path. An rclpy executor turn rebuilds its wait set over every entity of the
+node and dispatches one callback per turn, too costly per message at the graph's message rate
+(docs/recording.md, "Throughput"). Here one wait covers every
 subscription and its QoS events, and each wake-up drains every subscription until it is empty,
 so the per-message cost is one ``take_message`` and one tuple. The multi-subscription, raw
 sibling of ``ebrake_common.ros.wait_set.SubscriptionWaiter``.

@@ -1,8 +1,8 @@
 """Per-kind rate limit of a node's log lines, without rclpy's ``throttle_duration_sec``.
 
 rclpy's logger resolves the caller's frame and source file on every throttled call, logged or
-not (about 0.3 ms of CPU per call, measured), which at 1 kHz makes a late step's warning the
-cause of the next step's lateness. Asking this object first costs a clock read.
+not, which at 1 kHz makes a late step's warning the cause of the next step's lateness (cost in
+docs/sim.md, "The node"). Asking this object first costs a clock read.
 """
 
 from __future__ import annotations

@@ -149,7 +149,7 @@ class EstimatorNode(Node):
         self.pipeline = EstimatorPipeline(
             predictor, load_aircraft(aircraft_file or None), settings, evidence=evidence_params
         )
-        # The first prediction pays for lazy allocations (~0.1 s); pay it now, not at the first tick of the roll.
+        # The first prediction pays for lazy allocations (docs/nodes.md); pay it now, not at the roll's first tick.
         predictor.predict(np.full(2 * window, 0.05))
         self.pipeline.reset(seed)
         self._pairing = StepPairing((SPEED, WHEELS))
@@ -166,7 +166,7 @@ class EstimatorNode(Node):
             self.create_subscription(GroundSpeed, SPEED, self._on_speed, QOS),
             self.create_subscription(WheelStates, WHEELS, self._on_wheels, QOS),
         ]
-        # The measurements are waited on directly (an executor turn per message costs ~0.2 ms, see
+        # The measurements are waited on directly (an executor turn per message is too costly, see
         # ebrake_common.ros.wait_set); the executor gets a turn now and then for parameter services.
         self._waiter = SubscriptionWaiter(self, subs)
         self._executor: SingleThreadedExecutor | None = None

@@ -2,8 +2,9 @@
 
 One C call does a whole window: the deterministic first layer in double, the
 raw draws of the mask generator, S stochastic passes in float and the two
-moments. It is C because the same work as about 15 numpy calls spent half its
-time in call overhead and passes over memory (measured in docs/estimator.md).
+moments. It is C because as numpy calls the same work pays call overhead and
+passes over memory that one compiled call per window removes (docs/estimator.md,
+"Latency and throughput").
 
 Build: the package's own build (``setup.py``, a setuptools Extension) compiles
 ``mc_kernel.c`` and ``ood_kernel.c`` into one shared library, :data:`LIBRARY`,
@@ -78,7 +79,7 @@ def compiled_library() -> ctypes.PyDLL | None:
     """
     if not LIBRARY.is_file():
         return None
-    # PyDLL keeps the GIL for the 20 us of a call: nothing else in the node needs it meanwhile, and the call
+    # PyDLL keeps the GIL for the (short) call: nothing else in the node needs it meanwhile, and the call
     # then interleaves with the interpreter (signals, shutdown) exactly as a C extension call does.
     lib = ctypes.PyDLL(str(LIBRARY))
     lib.ebrake_mc_block.argtypes = []

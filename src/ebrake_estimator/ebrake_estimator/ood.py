@@ -22,9 +22,10 @@ Three terms, each scaled so that 1 is the flag threshold, and the largest one is
   epistemic signal that a single network's MC dropout does not give.
 
 The first three terms are compiled (``ood_kernel.c``, in the MC-dropout kernel's library, see
-``mc_kernel``): in numpy they were about 15 calls per window, 70 % of the estimator's time per
-estimate. Where the library is not built (or ``EBRAKE_KERNEL=numpy``), the same formulas run in numpy
-(:func:`numpy_terms`), in the compiled code's order of operations.
+``mc_kernel``): in numpy their many small calls per window were most of the estimator's time
+(docs/estimator.md, "Out-of-distribution measure"). Where the library is not built (or
+``EBRAKE_KERNEL=numpy``), the same formulas run in numpy (:func:`numpy_terms`), in the compiled
+code's order of operations.
 """
 
 from __future__ import annotations

@@ -82,7 +82,7 @@ TRAINING_CONFIGS: dict[str, TrainingConfig] = {
 
 ``paper``: SGD, lr 1e-3, weight decay 1e-4, 100 epochs (section III-B), batch 64 (not stated there).
 ``adam``: Adam with cosine decay, 40 epochs of 256; on the same held-out curves as accurate or better
-and about 8 times faster (docs/estimator.md).
+and much faster (timings in docs/estimator.md, "Training").
 """
 
 

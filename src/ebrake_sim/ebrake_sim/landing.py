@@ -223,7 +223,7 @@ class LandingRecorder:
         The protocol of the class docstring, but recording the plant's log row (the truth and the
         measurement of each step, and the command that led to it) and reading the plant's
         measurement and end directly: this loop is the in-process simulator's cost, and each method
-        call or property per step would add 1-2 % to it.
+        call or property per step would add to it (docs/sim.md, "Benchmark").
         """
         plant = self.plant
         step, law, append, pack = plant.step, _direct_call(torque_law), self._log.append, _pack_log
@@ -298,7 +298,7 @@ def _result(plant: Plant, truth: np.ndarray, measured: np.ndarray, commands: np.
         position=truth[:, 1],
         speed=truth[:, 2],
         wheel_rate=truth[:, 3:5],
-        # take: the same as names[segment] etc., 10x faster than numpy's fancy indexing here
+        # take: the same as names[segment] etc., much faster than numpy's fancy indexing here (docs/sim.md)
         surface=names.take(segment, axis=0),
         optimal_slip=optimum[:, 0].take(segment, axis=0),
         peak_friction=optimum[:, 1].take(segment, axis=0),

@@ -64,7 +64,7 @@ class SimNode(Node):
     def __init__(self) -> None:
         super().__init__("sim")
         # The simulator is the clock: it stamps everything with plant time and publishes /clock. A node
-        # clock on sim time would follow its own /clock (and each publish cost about 5x more subscribed to it).
+        # clock on sim time would follow its own /clock (and each publish cost more subscribed to it, docs/sim.md).
         if self.get_parameter("use_sim_time").value:
             raise ValueError(
                 "parameter use_sim_time must be false for the simulator: it is the clock source (it publishes"

@@ -31,8 +31,9 @@ SOURCE_PACKAGES = ("ebrake_common", "ebrake_sim", "ebrake_estimator", "ebrake_co
 ONE_THREAD = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 """Thread-pool variables set to 1 for the workers: the worker processes are the parallelism."""
 LOCAL_WORKER_TTL = "30 minutes"
-"""Heartbeat silence after which the scheduler restarts a LocalCluster worker (Dask's default 5 minutes restarted
-a live worker on a machine loaded twelve-fold; a dead worker is seen at once through its closed connection)."""
+"""Heartbeat silence after which the scheduler restarts a LocalCluster worker: long, because a live worker on a
+heavily loaded machine can miss Dask's default (docs/campaign.md); a dead worker is seen at once through its closed
+connection."""
 PREFLIGHT_TIMEOUT_S = 600.0
 """Wall bound on the first task (a worker's start and imports, minutes on a heavily loaded machine), s."""
 

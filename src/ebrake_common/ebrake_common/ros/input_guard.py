@@ -188,7 +188,7 @@ def checked_wheels(
     guard: InputGuard, limits: MeasurementLimits, topic: str, msg
 ) -> tuple[tuple[float, float], tuple[float, float]]:
     """Wheel rates (rad/s) and torques (N m) of a WheelStates message; implausible values NaN, rejected, counted."""
-    # tolist(): the fixed-size arrays as Python floats in one call (indexing makes numpy scalars, ~10x slower to use).
+    # tolist(): the fixed-size arrays as Python floats in one call (indexing makes numpy scalars, slow to compare).
     rates, torques = msg.angular_rate.tolist(), msg.brake_torque.tolist()
     for i in (0, 1):
         w, tq = rates[i], torques[i]

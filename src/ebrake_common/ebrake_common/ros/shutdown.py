@@ -1,9 +1,10 @@
 """Stop signals of a node process: a request to stop, never an exception, and a cleanup nothing interrupts.
 
-rclpy's own handling (its default) has two races that ended nodes with tracebacks and, rarely,
-segfaults at shutdown. Its C signal handler first calls Python's, which raises
-``KeyboardInterrupt`` in the main thread at once, and only then wakes a helper thread that
-triggers every registered guard condition and shuts the contexts down. So the main thread
+rclpy's own handling (its default) has two races that can end nodes with tracebacks and
+segfaults at shutdown (docs/faults.md, "Shutdown, signals, results and orchestration"). Its C
+signal handler first calls Python's, which raises ``KeyboardInterrupt`` in the main thread at
+once, and only then wakes a helper thread that triggers every registered guard condition and
+shuts the contexts down. So the main thread
 could already be destroying executors, wait sets and nodes (their guard conditions) while the
 helper thread still walked the list of guard conditions (use after free: a segfault, or
 ``rcl_trigger_guard_condition() failed: guard condition implementation is invalid``), and a

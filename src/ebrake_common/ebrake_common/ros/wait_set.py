@@ -1,8 +1,8 @@
 """Wait on a few subscriptions without a full executor turn (for the lockstep hot loops).
 
-An rclpy executor turn costs about 0.2 ms here: it rebuilds its wait set over every entity
-of the node, parameter services included. At 1 kHz lockstep that alone eats the step
-budget, so the nodes' roll loops wait on their data subscriptions (and the SIGINT guard
+An rclpy executor turn rebuilds its wait set over every entity of the node, parameter
+services included, which at 1 kHz lockstep alone eats the step budget (docs/sim.md,
+"The node"). So the nodes' roll loops wait on their data subscriptions (and the SIGINT guard
 condition) directly, the mechanism of ``rclpy.wait_for_message``, and give the executor a
 turn only now and then for parameter services and graph events.
 """
