@@ -15,7 +15,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -36,16 +36,20 @@ from ebrake_common.ros.input_guard import (
     declare_limits,
     frame_id_problem,
     guard_parameters,
-    rate_descriptor,
     stamp_seconds,
 )
 from ebrake_common.ros.shutdown import run_node
-from ebrake_common.ros.startup_parameters import declare_checked
+from ebrake_common.ros.startup_parameters import declare_table
 from ebrake_common.ros.wait_set import SubscriptionWaiter
 from ebrake_common.stall import STALL_EXIT, stall_message
 from ebrake_controller.controller import Controller
 from ebrake_controller.estimate_check import EstimateCheck
-from ebrake_controller.node_parameters import NODE_PARAMETERS, NodeParameters
+from ebrake_controller.node_parameters import (
+    NODE_PARAMETERS,
+    NodeParameters,
+    core_parameter_table,
+    node_parameter_table,
+)
 from ebrake_controller.parameters import PARAMETERS, config_from_parameters, read_parameters
 from ebrake_controller.setpoint import ESTIMATE_POLICIES
 from ebrake_controller.step_assembly import PendingStep, StepAssembly
@@ -74,17 +78,6 @@ DIAGNOSTICS_MIN_GAP = 10
 STARTUP_ONLY = frozenset(NODE_PARAMETERS) | {"use_sim_time"}
 
 
-def _descriptor(description: str, bounds: tuple[float, float] | None = None, choices=()) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=description)
-    if bounds is not None and isinstance(bounds[0], int):
-        descriptor.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1])]
-    elif bounds is not None:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
-    if choices:
-        descriptor.additional_constraints = "one of: " + ", ".join(choices)
-    return descriptor
-
-
 def _step_of(msg: GroundSpeed | WheelStates) -> int:
     return msg.step
 
@@ -96,16 +89,9 @@ class ControllerNode(Node):
         super().__init__(
             "controller", parameter_overrides=parameter_overrides, automatically_declare_parameters_from_overrides=False
         )
-        defaults = read_parameters()
-        for name, spec in PARAMETERS.items():
-            bounds = None if spec.low is None else (float(spec.low), float(spec.high))
-            descriptor = _descriptor(f"{spec.description} ({spec.unit or '-'})", bounds, spec.choices)
-            declare_checked(self, name, defaults[name], descriptor)
-        own = {}
-        for name, (description, bounds) in NODE_PARAMETERS.items():
-            descriptor = rate_descriptor() if description is None else _descriptor(description, bounds)
-            descriptor.read_only = True  # read once: a runtime update is refused, not ignored
-            own[name] = declare_checked(self, name, getattr(NodeParameters, name), descriptor).value
+        # The core's parameters may change at runtime (reconfigure); the node's own are read once.
+        declare_table(self, core_parameter_table(read_parameters()), read_only=False)
+        own = declare_table(self, node_parameter_table())
         self._limits = declare_limits(self, read_only=True)
         params = NodeParameters(**own)
         self._decimation, self._lockstep, self._waits = params.decimation, params.lockstep, params.waits()

@@ -6,9 +6,14 @@ Table and meaning: docs/nodes.md, "controller_node".
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+from ebrake_common.plant_step import rate_descriptor
 from ebrake_common.step_reach import StepReach
+from ebrake_controller.parameters import PARAMETERS
 from ebrake_controller.timeliness import InputWaits
 
 MIN_LOCKSTEP_TIMEOUT_S = 0.001
@@ -30,7 +35,7 @@ NODE_PARAMETERS: dict[str, tuple[str | None, tuple[float, float] | None]] = {
         (0.1, 3600.0),
     ),
     "lost_input_wait": ("wait for an input that last did not come in time (lost or late), wall s", (0.0, 10.0)),
-    "rate_hz": (None, (10.0, 100000.0)),  # the estimator's too: ebrake_common.ros.input_guard.rate_descriptor
+    "rate_hz": (None, (10.0, 100000.0)),  # the estimator's too: ebrake_common.plant_step.rate_descriptor
     "session": ("sender id put in every /brake_command, agreed with the simulator's session, 1", (0, 2**63 - 1)),
     "aircraft_file": ("aircraft YAML; empty: P180", None),
 }
@@ -101,3 +106,34 @@ class NodeParameters:
         if self.lockstep:
             return StepReach(1.0 / MIN_LOCKSTEP_TIMEOUT_S, 1)
         return StepReach(self.rate_hz, TICK_SLACK_STEPS)
+
+
+def descriptor(
+    description: str, bounds: tuple[float, float] | None = None, choices: Sequence[str] = ()
+) -> ParameterDescriptor:
+    """A parameter's descriptor: closed range (integer bounds: an integer range) and allowed values, if any."""
+    result = ParameterDescriptor(description=description)
+    if bounds is not None and isinstance(bounds[0], int):
+        result.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1])]
+    elif bounds is not None:
+        result.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
+    if choices:
+        result.additional_constraints = "one of: " + ", ".join(choices)
+    return result
+
+
+def core_parameter_table(defaults: Mapping[str, object]) -> dict[str, tuple[object, ParameterDescriptor]]:
+    """The core's parameters (``ebrake_controller.parameters.PARAMETERS``) with ``defaults`` (name -> value)."""
+    table = {}
+    for name, spec in PARAMETERS.items():
+        bounds = None if spec.low is None else (float(spec.low), float(spec.high))
+        table[name] = (defaults[name], descriptor(f"{spec.description} ({spec.unit or '-'})", bounds, spec.choices))
+    return table
+
+
+def node_parameter_table() -> dict[str, tuple[object, ParameterDescriptor]]:
+    """The node's own parameters (:data:`NODE_PARAMETERS`) with the defaults of :class:`NodeParameters`."""
+    return {
+        name: (getattr(NodeParameters, name), rate_descriptor() if text is None else descriptor(text, bounds))
+        for name, (text, bounds) in NODE_PARAMETERS.items()
+    }

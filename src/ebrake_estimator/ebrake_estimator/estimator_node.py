@@ -17,10 +17,8 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from ebrake_common.aircraft import load_aircraft
@@ -34,16 +32,16 @@ from ebrake_common.ros.input_guard import (
     declare_limits,
     frame_id_problem,
     guard_parameters,
-    rate_descriptor,
     stamp_seconds,
 )
 from ebrake_common.ros.shutdown import STARTUP_ERRORS, run_node
-from ebrake_common.ros.startup_parameters import declare_checked
+from ebrake_common.ros.startup_parameters import declare_table
 from ebrake_common.ros.wait_set import SubscriptionWaiter
 from ebrake_common.step_reach import StepReach
 from ebrake_estimator.artifact_error import ArtifactError
 from ebrake_estimator.estimate import SlipEstimate
 from ebrake_estimator.estimator_artifact import DEFAULT_ESTIMATOR
+from ebrake_estimator.estimator_parameters import parameter_table
 from ebrake_estimator.peak_evidence import PARAMETER_TABLE, PeakEvidenceParams
 from ebrake_estimator.pipeline import KINDS, EstimatorPipeline, EstimatorSettings, make_predictor
 from ebrake_estimator.step_pairing import MAX_OPEN_STEPS, StepPairing
@@ -72,62 +70,17 @@ IDLE_WAIT_S = 0.05
 """Longest wait per loop turn, wall s (bounds the reaction to SIGINT)."""
 
 
-def _float_param(description: str, low: float, high: float) -> ParameterDescriptor:
-    return ParameterDescriptor(
-        description=description, floating_point_range=[FloatingPointRange(from_value=low, to_value=high)]
-    )
-
-
-def _int_param(description: str, low: int, high: int) -> ParameterDescriptor:
-    return ParameterDescriptor(description=description, integer_range=[IntegerRange(from_value=low, to_value=high)])
-
-
 class EstimatorNode(Node):
     """Subscribes to the measurements, publishes ``/friction_estimate`` (one message per wheel per tick)."""
 
     def __init__(self) -> None:
         super().__init__("estimator")
-        defaults = EstimatorSettings()
-
-        def p(name: str, default: object, descriptor: ParameterDescriptor) -> Parameter:
-            # Every parameter is read once at startup: read-only, so a runtime update is refused, not ignored.
-            descriptor.read_only = True
-            return declare_checked(self, name, default, descriptor)
-
-        kind = p(
-            "kind",
-            "mlp",
-            ParameterDescriptor(
-                description="estimator: the MC-dropout MLP, the window least-squares baseline or streaming RLS",
-                additional_constraints="one of: " + ", ".join(KINDS),
-            ),
-        ).value
-        model_path = p(
-            "model_path", "", ParameterDescriptor(description="trained artifact (.pt); empty: the package's model")
-        ).value
-        samples = p("samples", defaults.samples, _int_param("MC-dropout passes S, 1", 2, 100_000)).value
-        window = p("window", defaults.window, _int_param("pairs n per window (must match the model), 1", 1, 1000)).value
-        decimation = p(
-            "decimation", defaults.decimation, _int_param("estimate every N plant steps (rate on sim time), 1", 1, 1000)
-        ).value
-        seed = p("seed", 0, _int_param("seed of the MC-dropout masks, 1", 0, 2**31 - 1)).value
-        degraded = p(
-            "degraded_threshold",
-            defaults.degraded_threshold,
-            _float_param("normalized sigma above which the estimate is DEGRADED, 1", 0.0, 10.0),
-        ).value
-        stale = p(
-            "stale_time", defaults.stale_time, _float_param("age of the newest pair beyond which STALE, s", 0.0, 10.0)
-        ).value
-        aircraft_file = p(
-            "aircraft_file", "", ParameterDescriptor(description="aircraft YAML for the load model; empty: P180")
-        ).value
-        evidence_defaults = PeakEvidenceParams()
-        evidence = {
-            name: p(f"evidence.{name}", getattr(evidence_defaults, name), _float_param(text, low, high)).value
-            for name, text, low, high in PARAMETER_TABLE
-        }
-        self._step_clock = StepClock(p("rate_hz", 1000.0, rate_descriptor()).value)
+        p = declare_table(self, parameter_table())
+        kind, model_path, samples, window = p["kind"], p["model_path"], p["samples"], p["window"]
+        decimation, seed, aircraft_file = p["decimation"], p["seed"], p["aircraft_file"]
+        degraded, stale = p["degraded_threshold"], p["stale_time"]
+        evidence = {name: p[f"evidence.{name}"] for name, *_ in PARAMETER_TABLE}
+        self._step_clock = StepClock(p["rate_hz"])
         self._limits = declare_limits(self, read_only=True)
         self.guard = InputGuard(self.get_logger(), "estimator: inputs")
         guard_parameters(self, self.guard, lambda name: True, on_reject=self._diagnostics_now)

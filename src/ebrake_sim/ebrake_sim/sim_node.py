@@ -22,7 +22,7 @@ from ebrake_common.log_throttle import LogThrottle
 from ebrake_common.plant_step import StepClock
 from ebrake_common.ros.input_guard import DIAGNOSTICS_TOPIC, InputGuard, guard_parameters
 from ebrake_common.ros.shutdown import run_node
-from ebrake_common.ros.startup_parameters import declare_checked
+from ebrake_common.ros.startup_parameters import declare_table
 from ebrake_common.ros.wait_set import SubscriptionWaiter
 from ebrake_common.stall import STALL_EXIT, stall_message
 from ebrake_msgs.msg import BrakeCommand, GroundSpeed, GroundTruth, SimStatus, WheelStates
@@ -70,10 +70,7 @@ class SimNode(Node):
                 "parameter use_sim_time must be false for the simulator: it is the clock source (it publishes"
                 " /clock); set use_sim_time true on the other nodes only"
             )
-        for name, (default, descriptor) in PARAMETERS.items():
-            descriptor.read_only = True
-            declare_checked(self, name, default, descriptor)
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        p = declare_table(self, PARAMETERS)
         self.plant = plant_from_parameters(p)
         config = self.plant.config
         self._mode = p["mode"]

@@ -239,15 +239,6 @@ def declare_limits(node: Node, prefix: str = "limits.", read_only: bool = False)
     return MeasurementLimits(**values)
 
 
-def rate_descriptor() -> ParameterDescriptor:
-    """Descriptor of the ``rate_hz`` parameter of the nodes that check stamps against steps."""
-    return ParameterDescriptor(
-        description="plant step rate, must equal the simulator's rate_hz: a message of step k must be stamped"
-        " k / rate_hz (Hz)",
-        floating_point_range=[FloatingPointRange(from_value=10.0, to_value=100000.0)],
-    )
-
-
 def parameter_problem(node: Node, param: Parameter) -> str | None:
     """Why the node's declared descriptor makes rclpy reject ``param`` (type, range, undeclared), or None."""
     if not node.has_parameter(param.name):

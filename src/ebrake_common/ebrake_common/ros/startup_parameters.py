@@ -5,11 +5,15 @@ descriptor's range while the node is being built, with an exception whose text i
 (``Invalid parameter value (100.0) for parameter. Reason: ...``). :func:`declare_checked` turns
 those into a ``ValueError`` that the node's ``main`` prints as its one fatal line (exit status 2):
 ``parameter input_wait must be a floating-point number in [0, 10], got 100.0``.
+
+Every node declares its parameters the same way: a table of name -> (default, descriptor), kept in a pure
+module of its package beside the settings it feeds, declared in order by :func:`declare_table`.
 """
 
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Mapping
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -58,3 +62,22 @@ def declare_checked(node: Node, name: str, default: object, descriptor: Paramete
         match = _GIVEN_VALUE.search(str(exc))
         given = match.group(1) if match else str(exc)
         raise ValueError(f"parameter {name} must be {allowed(default, descriptor)}, got {given}") from None
+
+
+ParameterTable = Mapping[str, tuple[object, ParameterDescriptor]]
+"""A node's parameters in declaration order: name -> (default, descriptor)."""
+
+
+def declare_table(
+    node: Node, table: ParameterTable, read_only: Callable[[str], bool] | bool = True
+) -> dict[str, object]:
+    """Declare every parameter of ``table`` in order (:func:`declare_checked`); returns name -> value.
+
+    ``read_only`` marks which are read at startup only (all of them by default): a runtime update of
+    one is then refused by rclpy, not silently ignored.
+    """
+    values = {}
+    for name, (default, descriptor) in table.items():
+        descriptor.read_only = read_only(name) if callable(read_only) else read_only
+        values[name] = declare_checked(node, name, default, descriptor).value
+    return values
