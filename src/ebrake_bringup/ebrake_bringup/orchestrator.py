@@ -241,7 +241,13 @@ def _run(
         "controller_node",
         env,
         node_name="controller",
-        params={"policy": config.policy, **session, **rate, **config.controller_params},
+        params={
+            "policy": config.policy,
+            "command_readers": 1 + (bag is not None),  # the simulator, the recorder
+            **session,
+            **rate,
+            **config.controller_params,
+        },
         extra_args=_remap_args(config.remaps.get("controller", ())),
     )
     run = GraphRun(config, group, env, node, statuses, bag)

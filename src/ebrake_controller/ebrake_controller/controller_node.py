@@ -95,6 +95,7 @@ class ControllerNode(Node):
         self._limits = declare_limits(self, read_only=True)
         params = NodeParameters(**own)
         self._decimation, self._lockstep, self._waits = params.decimation, params.lockstep, params.waits()
+        self._command_readers = params.command_readers
         self._step_clock = StepClock(params.rate_hz)
         aircraft_file = params.aircraft_file or None
         values = {name: self.get_parameter(name).value for name in PARAMETERS}
@@ -344,7 +345,8 @@ class ControllerNode(Node):
 
         The simulator starts the roll when it sees a publisher on /brake_command, so this
         makes "the controller is there" mean "the controller hears its inputs": no message of
-        step 0 is lost to discovery. Bounded by 20 x max(``input_wait``, 0.5) wall seconds;
+        step 0 is lost to discovery. Then, in strict lockstep, wait until ``command_readers`` readers
+        have matched /brake_command. Both bounded by 20 x max(``input_wait``, 0.5) wall seconds;
         after that the node starts anyway and what is missing ages into fallback or release.
         """
         policy = self.core.config.setpoint.policy
@@ -359,6 +361,17 @@ class ControllerNode(Node):
                 break
             executor.spin_once(timeout_sec=0.02)
         self._pub = self.create_publisher(BrakeCommand, "/brake_command", QOS)
+        # A volatile reader matched after a command was sent never gets it, and in strict lockstep the simulator
+        # waits for the first answer anyway: hold it until the readers (the simulator, a recorder) have matched.
+        readers = self._command_readers if self._waits.strict else 0
+        deadline = time.monotonic() + 20 * max(self._waits.input_wait, 0.5)
+        while rclpy.ok() and self._pub.get_subscription_count() < readers:
+            if time.monotonic() > deadline:
+                self.get_logger().warning(
+                    f"answering with {self._pub.get_subscription_count()} of {readers} /brake_command readers"
+                )
+                break
+            executor.spin_once(timeout_sec=0.02)
 
     def destroy_node(self) -> None:
         """Release the executor and the lockstep wait sets first, then the node (see ``SubscriptionWaiter.destroy``)."""

@@ -38,6 +38,11 @@ NODE_PARAMETERS: dict[str, tuple[str | None, tuple[float, float] | None]] = {
     "rate_hz": (None, (10.0, 100000.0)),  # the estimator's too: ebrake_common.plant_step.rate_descriptor
     "session": ("sender id put in every /brake_command, agreed with the simulator's session, 1", (0, 2**63 - 1)),
     "aircraft_file": ("aircraft YAML; empty: P180", None),
+    "command_readers": (
+        "strict lockstep: readers of /brake_command to wait for before the first answer (the simulator, and a"
+        " recorder if one records), so that none misses the first commands; 0: no wait, 1",
+        (0, 100),
+    ),
 }
 """Per parameter, in declaration order: its description (None: the shared one) and closed range (integer bounds:
 an integer range)."""
@@ -66,6 +71,8 @@ class NodeParameters:
         Sender id put in every /brake_command (the simulator's ``session``).
     aircraft_file : str
         Aircraft and actuator YAML of the controller; empty: the P180.
+    command_readers : int
+        Strict lockstep: readers of /brake_command the node waits for before its first answer, 1.
     """
 
     decimation: int = 10
@@ -76,6 +83,7 @@ class NodeParameters:
     rate_hz: float = 1000.0
     session: int = 0
     aircraft_file: str = ""
+    command_readers: int = 1
 
     def __post_init__(self) -> None:
         for field in fields(self):
