@@ -60,7 +60,7 @@ def test_wall_clock_reach_is_the_step_rate_plus_the_clock_ticks_lead():
 
 
 def test_rate_range_is_the_shared_rate_descriptors():
-    from ebrake_common.plant_step import rate_descriptor
+    from ebrake_common.parameter_table import rate_descriptor
 
     r = rate_descriptor().floating_point_range[0]
     assert NODE_PARAMETERS["rate_hz"][1] == (r.from_value, r.to_value)

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import math
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-
 STAMP_SLACK_NS = 1000
 """Tolerance of the stamp of step k around round(k * 1e9 / rate_hz), ns (the simulator's stamps are exact)."""
 
@@ -73,12 +71,3 @@ def step_problem(step: int, last: int, answered: int = -1) -> str | None:
     if step <= answered:
         return f"late: step {answered} already answered"
     return None
-
-
-def rate_descriptor() -> ParameterDescriptor:
-    """Descriptor of the ``rate_hz`` parameter of the nodes that check stamps against steps."""
-    return ParameterDescriptor(
-        description="plant step rate, must equal the simulator's rate_hz: a message of step k must be stamped"
-        " k / rate_hz (Hz)",
-        floating_point_range=[FloatingPointRange(from_value=10.0, to_value=100000.0)],
-    )

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections.abc import Callable
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -353,23 +354,27 @@ class ControllerNode(Node):
         needed = self._subs[:2] + ([self._subs[2]] if policy in ESTIMATE_POLICIES else [])
         needed += [self._subs[3]] if self._oracle else []
         needed.append(self._clock_sub)
-        deadline = time.monotonic() + 20 * max(self._waits.input_wait, 0.5)
-        while rclpy.ok() and any(sub.get_publisher_count() == 0 for sub in needed):
-            if time.monotonic() > deadline:
-                missing = [sub.topic_name for sub in needed if sub.get_publisher_count() == 0]
-                self.get_logger().warning(f"starting without publishers on {missing}")
-                break
-            executor.spin_once(timeout_sec=0.02)
-        self._pub = self.create_publisher(BrakeCommand, "/brake_command", QOS)
+        self._spin_until(
+            executor,
+            lambda: all(sub.get_publisher_count() > 0 for sub in needed),
+            lambda: f"starting without publishers on {[s.topic_name for s in needed if s.get_publisher_count() == 0]}",
+        )
+        self._pub = pub = self.create_publisher(BrakeCommand, "/brake_command", QOS)
         # A volatile reader matched after a command was sent never gets it, and in strict lockstep the simulator
         # waits for the first answer anyway: hold it until the readers (the simulator, a recorder) have matched.
         readers = self._command_readers if self._waits.strict else 0
+        self._spin_until(
+            executor,
+            lambda: pub.get_subscription_count() >= readers,
+            lambda: f"answering with {pub.get_subscription_count()} of {readers} /brake_command readers",
+        )
+
+    def _spin_until(self, executor: SingleThreadedExecutor, done: Callable[[], bool], late: Callable[[], str]) -> None:
+        """Turn ``executor`` until ``done()``, at most 20 x max(``input_wait``, 0.5) wall s; then log ``late()``."""
         deadline = time.monotonic() + 20 * max(self._waits.input_wait, 0.5)
-        while rclpy.ok() and self._pub.get_subscription_count() < readers:
+        while rclpy.ok() and not done():
             if time.monotonic() > deadline:
-                self.get_logger().warning(
-                    f"answering with {self._pub.get_subscription_count()} of {readers} /brake_command readers"
-                )
+                self.get_logger().warning(late())
                 break
             executor.spin_once(timeout_sec=0.02)
 

@@ -6,12 +6,12 @@ Table and meaning: docs/nodes.md, "controller_node".
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor
 
-from ebrake_common.plant_step import rate_descriptor
+from ebrake_common.parameter_table import descriptor, rate_descriptor
 from ebrake_common.step_reach import StepReach
 from ebrake_controller.parameters import PARAMETERS
 from ebrake_controller.timeliness import InputWaits
@@ -35,7 +35,7 @@ NODE_PARAMETERS: dict[str, tuple[str | None, tuple[float, float] | None]] = {
         (0.1, 3600.0),
     ),
     "lost_input_wait": ("wait for an input that last did not come in time (lost or late), wall s", (0.0, 10.0)),
-    "rate_hz": (None, (10.0, 100000.0)),  # the estimator's too: ebrake_common.plant_step.rate_descriptor
+    "rate_hz": (None, (10.0, 100000.0)),  # the estimator's too: ebrake_common.parameter_table.rate_descriptor
     "session": ("sender id put in every /brake_command, agreed with the simulator's session, 1", (0, 2**63 - 1)),
     "aircraft_file": ("aircraft YAML; empty: P180", None),
     "command_readers": (
@@ -114,20 +114,6 @@ class NodeParameters:
         if self.lockstep:
             return StepReach(1.0 / MIN_LOCKSTEP_TIMEOUT_S, 1)
         return StepReach(self.rate_hz, TICK_SLACK_STEPS)
-
-
-def descriptor(
-    description: str, bounds: tuple[float, float] | None = None, choices: Sequence[str] = ()
-) -> ParameterDescriptor:
-    """A parameter's descriptor: closed range (integer bounds: an integer range) and allowed values, if any."""
-    result = ParameterDescriptor(description=description)
-    if bounds is not None and isinstance(bounds[0], int):
-        result.integer_range = [IntegerRange(from_value=bounds[0], to_value=bounds[1])]
-    elif bounds is not None:
-        result.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
-    if choices:
-        result.additional_constraints = "one of: " + ", ".join(choices)
-    return result
 
 
 def core_parameter_table(defaults: Mapping[str, object]) -> dict[str, tuple[object, ParameterDescriptor]]:

@@ -13,12 +13,14 @@ module of its package beside the settings it feeds, declared in order by :func:`
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+from ebrake_common.parameter_table import ParameterTable
 
 _GIVEN_TYPED = re.compile(r"to '(.*)' of type '(\w+)'")
 _GIVEN_VALUE = re.compile(r"^Invalid parameter value \((.*?)\) for parameter")
@@ -62,10 +64,6 @@ def declare_checked(node: Node, name: str, default: object, descriptor: Paramete
         match = _GIVEN_VALUE.search(str(exc))
         given = match.group(1) if match else str(exc)
         raise ValueError(f"parameter {name} must be {allowed(default, descriptor)}, got {given}") from None
-
-
-ParameterTable = Mapping[str, tuple[object, ParameterDescriptor]]
-"""A node's parameters in declaration order: name -> (default, descriptor)."""
 
 
 def declare_table(
